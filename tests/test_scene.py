@@ -1,0 +1,108 @@
+"""Scene loading and validation: every bad value fails before meshing, naming the value."""
+import math
+import pickle
+from pathlib import Path
+
+import pytest
+
+from workbench import GeometryError, SceneError, load_scene, scene_from_dict
+from workbench.scene import apply_overrides, closure, parse_override
+
+GEOMETRIES = Path(__file__).resolve().parents[1] / "geometries"
+
+
+@pytest.mark.parametrize("name", ["ellipsoid", "sphere", "torus", "prolate", "slab"])
+def test_shipped_scenes_load_and_pickle(name):
+    scene = load_scene(GEOMETRIES / f"{name}.toml")
+    assert scene.kind == name
+    assert pickle.loads(pickle.dumps(scene)) == scene
+    assert hash(scene) == hash(pickle.loads(pickle.dumps(scene)))  # usable as a cache key
+
+
+def test_default_scene_is_table_1():
+    scene = load_scene(GEOMETRIES / "ellipsoid.toml")
+    g = scene.geometry
+    assert (g.a, g.b, g.c, g.h) == (250.0, 75.0, 75.0, 15.0)
+
+
+def test_overrides_change_values_and_types():
+    scene = load_scene(GEOMETRIES / "ellipsoid.toml", ["geometry.h=10", "order=3", "solver.method='cg+bddc'"])
+    assert scene.geometry.h == 10.0 and isinstance(scene.geometry.h, float)
+    assert scene.order == 3 and scene.solver.method == "cg+bddc"
+    # bare strings need no quotes on a command line
+    assert load_scene(GEOMETRIES / "ellipsoid.toml", ["frames.kind=paper"]).frames.kind == "paper"
+
+
+def test_needs_closed_under_dependencies():
+    assert closure(["middle_surface"]) == ("thickness_potential", "frames", "middle_surface")
+    scene = scene_from_dict({"kind": "sphere", "needs": ["frames"]})
+    assert scene.needs == ("thickness_potential", "frames")
+
+
+def test_to_dict_round_trip():
+    scene = load_scene(GEOMETRIES / "torus.toml")
+    assert scene_from_dict(scene.to_dict()) == scene
+
+
+# one case per error message: (data, error class, text the message must contain)
+BAD = [
+    ({"kind": "ellipsoid", "geometry": {"h": -1.0}}, GeometryError, "geometry.h = -1.0"),
+    ({"kind": "ellipsoid", "geometry": {"h": 0}}, GeometryError, "geometry.h = 0.0"),
+    ({"kind": "ellipsoid", "geometry": {"h": 150.0}}, GeometryError, "h must be < 2*min(a, b, c) = 150.0"),
+    ({"kind": "ellipsoid", "geometry": {"a": math.nan}}, GeometryError, "geometry.a = nan"),
+    ({"kind": "ellipsoid", "geometry": {"d": 1.0}}, SceneError, "unknown key 'd'"),
+    ({"kind": "ellipsoid", "geometry": {"a": "big"}}, SceneError, "geometry.a = 'big': must be a number"),
+    ({"kind": "sphere", "geometry": {"R": 10.0, "h": 20.0}}, GeometryError, "h must be < 2*R = 20.0"),
+    ({"kind": "torus", "geometry": {"R": 100.0, "r": 10.0, "h": 30.0}}, GeometryError, "2*r = 20.0"),
+    ({"kind": "torus", "geometry": {"R": 50.0, "r": 45.0, "h": 15.0}}, GeometryError, "self-intersects"),
+    ({"kind": "prolate", "geometry": {"a": 50.0, "b": 75.0}}, GeometryError, "a > b"),
+    ({"kind": "prolate", "geometry": {"b": 5.0, "h": 15.0}}, GeometryError, "2*b = 10.0"),
+    ({"kind": "slab", "geometry": {"Lx": -3.0}}, GeometryError, "geometry.Lx = -3.0"),
+    ({"kind": "cube"}, SceneError, "kind = 'cube'"),
+    ({"kind": "sphere", "order": 0}, SceneError, "order = 0"),
+    ({"kind": "sphere", "order": 2.5}, SceneError, "order = 2.5"),
+    ({"kind": "sphere", "needs": ["stress"]}, SceneError, "unknown stage 'stress'"),
+    ({"kind": "sphere", "needs": "frames"}, SceneError, "must be a list"),
+    ({"kind": "sphere", "colour": "red"}, SceneError, "unknown top-level key 'colour'"),
+    ({"kind": "sphere", "mesh": {"min_layers": 0}}, SceneError, "mesh.min_layers = 0"),
+    ({"kind": "sphere", "mesh": {"maxh": -1.0}}, SceneError, "mesh.maxh = -1.0"),
+    ({"kind": "sphere", "mesh": {"curvature_safety": 0.0}}, SceneError, "mesh.curvature_safety = 0.0"),
+    ({"kind": "sphere", "mesh": {"refinements": 9}}, SceneError, "mesh.refinements = 9"),
+    ({"kind": "sphere", "mesh": "fine"}, SceneError, "[mesh] must be a table"),
+    ({"kind": "sphere", "solver": {"method": "lu"}}, SceneError, "solver.method = 'lu'"),
+    ({"kind": "sphere", "solver": {"tol": 2.0}}, SceneError, "solver.tol = 2.0"),
+    ({"kind": "sphere", "frames": {"kind": "frenet"}}, SceneError, "frames.kind = 'frenet'"),
+    ({"kind": "sphere", "frames": {"degeneracy_tol": 0.0}}, SceneError, "frames.degeneracy_tol = 0.0"),
+    ({"kind": "sphere", "viz": {"subdivision": 9}}, SceneError, "viz.subdivision = 9"),
+    ({"kind": "sphere", "amplitudes": {"alpha_el": math.inf}}, SceneError, "amplitudes.alpha_el = inf"),
+    ({"kind": "sphere", "mesh": {"min_layers": True}}, SceneError, "must be an integer"),
+]
+
+
+@pytest.mark.parametrize("data, error, text", BAD, ids=[b[2] for b in BAD])
+def test_bad_input_names_the_value(data, error, text, monkeypatch):
+    import workbench.geometry as geometry
+
+    def no_meshing(*args, **kwargs):  # validation must fail before any meshing
+        raise AssertionError("meshing was attempted")
+
+    monkeypatch.setattr(geometry, "csg_geometry", no_meshing)
+    with pytest.raises(error) as info:
+        scene_from_dict(data)
+    assert text in str(info.value)
+    assert isinstance(info.value, ValueError)  # the classes subclass builtins
+
+
+def test_override_syntax_and_missing_file(tmp_path):
+    with pytest.raises(SceneError, match="expected KEY=VALUE"):
+        parse_override("geometry.h")
+    with pytest.raises(SceneError, match="'order' is not a table"):
+        apply_overrides({"order": 3}, ["order.x=1"])
+    with pytest.raises(SceneError, match="does not exist"):
+        load_scene(tmp_path / "nothing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("kind = \n")
+    with pytest.raises(SceneError, match="not valid TOML"):
+        load_scene(bad)
+    with pytest.raises(GeometryError, match="geometry.h = nan"):
+        load_scene(GEOMETRIES / "ellipsoid.toml", ["geometry.h=nan"])

@@ -1,0 +1,137 @@
+"""V3 (Eq. 19) against exact solutions: slab (linear), sphere shell (A/r + B), confocal prolate shell."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import rate
+from workbench import scene_from_dict
+from workbench.exact import (exact_capacitance, exact_thickness_potential, potential_errors,
+                             sphere_constants, sphere_mid_radius)
+from workbench.pipeline import StageCache, run_scene
+
+# the sphere for rates: thick (h/R = 1/2) so that a few refinements reach the asymptotic range;
+# maxh = h/2 gives ~1 element across, every refinement halves h and doubles the layers
+SPHERE = {"kind": "sphere", "geometry": {"R": 1.0, "h": 0.5}, "mesh": {"maxh": 0.25, "min_layers": 1}}
+
+
+def solve(data, cache=None):
+    scene = scene_from_dict(data)
+    return scene, run_scene(scene, cache or StageCache())
+
+
+def sphere_run(order, level, needs=("thickness_potential",)):
+    data = dict(SPHERE, order=order, needs=list(needs))
+    data["mesh"] = dict(SPHERE["mesh"], refinements=level)
+    return solve(data)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_slab_linear_potential_to_rounding(order):
+    scene, res = solve({"kind": "slab", "order": order, "geometry": {"Lx": 100.0, "Ly": 80.0, "h": 15.0},
+                        "mesh": {"maxh": 25.0}})
+    from ngsolve import CF, Integrate
+    mesh = res.mesh.mesh
+    err = potential_errors(res.thickness_potential.gf, exact_thickness_potential(scene.geometry), mesh, order)
+    volume = Integrate(CF(1), mesh)
+    # V3 = z is in every H1 space of order >= 1: only rounding of a ~1e4-dof solve remains
+    assert err["l2"] / math.sqrt(volume) < 1e-10 * scene.geometry.h
+    assert err["h1"] / math.sqrt(volume) < 1e-10
+    assert res.thickness_potential.capacitance == pytest.approx(exact_capacitance(scene.geometry), rel=1e-12)
+    assert res.thickness_potential.residual < 1e-12
+
+
+# (order, coarse level, fine level): levels chosen where the observed order has settled
+# (measured: p=1 L2 rates 1.50, 1.64, 1.81 over levels 0..3; p=2 2.60, 2.96; p=3 3.39, 3.89)
+RATE_CASES = [(1, 2, 3), (2, 1, 2), (3, 1, 2)]
+
+
+@pytest.mark.parametrize("order, coarse, fine", RATE_CASES)
+def test_sphere_rates(order, coarse, fine):
+    errors, normal_errors = [], []
+    for level in (coarse, fine):
+        scene, res = sphere_run(order, level, needs=("frames",))
+        mesh = res.mesh.mesh
+        errors.append(potential_errors(res.thickness_potential.gf, exact_thickness_potential(scene.geometry),
+                                       mesh, order))
+        from ngsolve import CF, Integrate, InnerProduct, sqrt, x, y, z
+        e_r = CF((x, y, z)) / sqrt(x * x + y * y + z * z)
+        d = res.frames.normal - e_r
+        normal_errors.append(math.sqrt(Integrate(InnerProduct(d, d), mesh, order=2 * order + 2)))
+    # one-sided rate tests (Firedrake style): optimal orders p+1 (L2) and p (H1), 0.3 slack
+    assert rate(errors[0]["l2"], errors[1]["l2"]) >= order + 1 - 0.3
+    assert rate(errors[0]["h1"], errors[1]["h1"]) >= order - 0.3
+    # n0 = grad V3/|grad V3| converges like the gradient
+    assert rate(normal_errors[0], normal_errors[1]) >= order - 0.3
+
+
+def test_sphere_capacitance_and_mid_radius():
+    scene, res = sphere_run(3, 1, needs=("middle_surface",))
+    g = scene.geometry
+    ri, re, _ = sphere_constants(g)
+    c_exact = exact_capacitance(g)
+    assert c_exact == pytest.approx(4 * math.pi * ri * re / g.h)
+    # energy error = H1 error^2 (Galerkin): ~(3.5e-3)^2 / (C h^2) ~ 2e-5 at this level
+    assert res.thickness_potential.capacitance == pytest.approx(c_exact, rel=5e-5)
+    points = np.asarray(res.middle_surface.surface.points)
+    radius = np.linalg.norm(points, axis=1)
+    r0 = sphere_mid_radius(g)
+    assert r0 == pytest.approx(2 * ri * re / (ri + re))
+    # the V3 = 0 surface is r0 up to the FE error |V3 - V3h| / |grad V3| ~ L2-level error 7e-5
+    assert np.abs(radius - r0).max() < 5e-4 * g.R
+    # and the drift statistics against the true middle surface r = R measure exactly r0 - R
+    drift = res.middle_surface.drift
+    assert drift["mean_drift_over_h"] == pytest.approx((g.R - r0) / g.h, rel=1e-2)
+    # n0 against e_r pointwise: the worst element's gradient error (measured 0.57 deg, mean ~0.05)
+    assert res.middle_surface.normal_angle_deg["max"] < 1.0
+    assert res.middle_surface.normal_angle_deg["mean"] < 0.2
+
+
+def test_sphere_mid_radius_converges():
+    gaps = []
+    for level in (0, 1):
+        scene, res = sphere_run(2, level, needs=("middle_surface",))
+        radius = np.linalg.norm(np.asarray(res.middle_surface.surface.points), axis=1)
+        gaps.append(np.abs(radius - sphere_mid_radius(scene.geometry)).max())
+    assert gaps[1] < gaps[0] / 2  # at least O(h) (it is O(h^2..3): a pointwise value error)
+
+
+def test_prolate_shell_against_closed_form():
+    from ngsolve import CF, Integrate
+    previous = None
+    for order in (2, 3, 4):
+        scene, res = solve({"kind": "prolate", "order": order,
+                            "geometry": {"a": 250.0, "b": 75.0, "h": 15.0}, "mesh": {"min_layers": 1}})
+        mesh = res.mesh.mesh
+        err = potential_errors(res.thickness_potential.gf, exact_thickness_potential(scene.geometry), mesh, order)
+        rel_l2 = err["l2"] / math.sqrt(Integrate(CF(1), mesh)) / scene.geometry.h
+        if previous is not None:
+            # p-refinement on a fixed curved mesh: measured factors 10.6 and 8.0 per order
+            assert rel_l2 < previous / 4
+        previous = rel_l2
+    assert rel_l2 < 2e-5  # measured 7.7e-6 at p = 4
+    c_exact = exact_capacitance(scene.geometry)
+    assert abs(res.thickness_potential.capacitance / c_exact - 1) < 1e-6  # measured 1.5e-7
+
+
+@pytest.mark.parametrize("method", ["direct", "cg+bddc"])
+def test_solvers_agree(method):
+    data = dict(SPHERE, order=3, solver={"method": method, "tol": 1e-12})
+    scene, res = solve(data)
+    tp = res.thickness_potential
+    assert tp.method == method
+    assert tp.residual < 1e-10
+    if method == "cg+bddc":
+        assert 0 < tp.iterations < 200
+    # both solve the same discrete system: capacitances agree to solver tolerance
+    _, ref = solve(dict(SPHERE, order=3, solver={"method": "direct"}))
+    assert tp.capacitance == pytest.approx(ref.thickness_potential.capacitance, rel=1e-9)
+
+
+def test_auto_solver_switches_by_size():
+    from workbench.potentials import choose_method
+    from workbench.scene import SolverSpec
+    spec = SolverSpec(auto_threshold=1000)
+    assert choose_method(spec, 999) == "direct"
+    assert choose_method(spec, 1001) == "cg+bddc"
+    assert choose_method(SolverSpec(method="direct"), 10 ** 7) == "direct"

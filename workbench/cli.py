@@ -1,0 +1,107 @@
+"""``workbench run SCENE.toml [--set key=value ...] [--out DIR]``.
+
+Prints a short table and writes DIR/summary.json, DIR/<scene>.vtu (ParaView) and DIR/<scene>.png.
+Invalid input exits with status 2 and the message, without a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from .errors import WorkbenchError
+from .scene import load_scene
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def table(summary: dict) -> str:
+    """The few numbers a user reads first, one per line."""
+    rows = [("scene", summary["scene"]), ("order", summary["order"])]
+    if "mesh" in summary:
+        m = summary["mesh"]
+        rows += [("elements", m["ne"]), ("bisections", m["bisections"]),
+                 ("layers (p5/mean)", f"{m['layers']['p5']:g} / {m['layers']['mean']:.2f}")]
+    for key in ("ndof", "capacitance", "residual", "degenerate_fraction"):
+        if key in summary:
+            rows.append((key, summary[key]))
+    if "mid_surface" in summary:
+        rows.append(("drift/h max, mean", f"{summary['mid_surface']['max_drift_over_h']:.3e}, "
+                                          f"{summary['mid_surface']['mean_drift_over_h']:.3e}"))
+        rows.append(("normal angle max, mean [deg]",
+                     f"{summary['normal_angle_deg']['max']:.3g}, {summary['normal_angle_deg']['mean']:.3g}"))
+    for stage, seconds in summary["timings"].items():
+        rows.append((f"time {stage} [s]", f"{seconds:.3f}"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {_fmt(v)}" for k, v in rows)
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if hasattr(obj, "item"):  # numpy scalars
+        return _json_safe(obj.item())
+    return obj
+
+
+def run(args) -> int:
+    from .pipeline import run_scene
+
+    scene = load_scene(args.scene, args.set)
+    out = Path(args.out) if args.out else Path("out") / scene.name
+    out.mkdir(parents=True, exist_ok=True)
+    results = run_scene(scene)
+    summary = results.summary()
+    t0 = time.perf_counter()
+    written = []
+    if results.mesh is not None and not args.no_files:
+        from .viz import render, result_grid, write_vtu
+
+        grid = result_grid(results)
+        written.append(write_vtu(grid, out / f"{scene.name}.vtu"))
+        surface = results.middle_surface.surface if results.middle_surface is not None else None
+        if surface is not None:
+            written.append(write_vtu(surface.cast_to_unstructured_grid(), out / f"{scene.name}_mid.vtu"))
+        png = out / f"{scene.name}.png"
+        render(grid, scalars="V3" if results.thickness_potential is not None else None,
+               surface=surface, vectors="n0", path=png,
+               title=f"{scene.name}: thickness potential V3 (cut y = 0)")
+        written.append(png)
+    summary["timings"]["output"] = time.perf_counter() - t0
+    summary["files"] = [str(p) for p in written]
+    (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
+    print(table(summary))
+    print(f"wrote {out / 'summary.json'}" + "".join(f", {p}" for p in written))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="workbench", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_run = sub.add_parser("run", help="run a scene's stages and write summary.json, VTU and PNG")
+    p_run.add_argument("scene", help="scene TOML file, e.g. geometries/ellipsoid.toml")
+    p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a scene value, e.g. --set geometry.h=10 --set order=3")
+    p_run.add_argument("--out", help="output folder (default out/<scene name>)")
+    p_run.add_argument("--no-files", action="store_true", help="summary.json only, no VTU/PNG")
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except WorkbenchError as exc:
+        print(f"workbench: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

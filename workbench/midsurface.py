@@ -1,0 +1,95 @@
+"""Stage 3b: the middle surface V3 = 0 (SPEC §3, §8) and the model error of the method (Fig. 5).
+
+``middle_surface(potential, frames, mesh_result, scene) -> MiddleSurface``: the isosurface as a
+triangle mesh (pyvista PolyData), its drift from the true middle surface (divided by h) and the
+angle between n0 and the true normal, where the scene's middle surface is known.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exact import middle_surface as true_middle_surface
+from .sampling import evaluate_at, evaluate_mapped, subdivided_tets
+
+
+@dataclass
+class MiddleSurface:
+    surface: object  # pyvista.PolyData, point data "n0"
+    drift: dict = field(default_factory=dict)
+    normal_angle_deg: dict = field(default_factory=dict)
+    reference: str | None = None
+    timings: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        out = {"points": int(self.surface.n_points), "area": float(self.surface.area),
+               "reference": self.reference}
+        if self.drift:
+            out["mid_surface"] = self.drift
+            out["normal_angle_deg"] = self.normal_angle_deg
+        return out
+
+
+def _point_areas(surface) -> np.ndarray:
+    """Area attached to each point: a third of each adjacent triangle (weights for means)."""
+    faces = surface.faces.reshape(-1, 4)[:, 1:]
+    p = surface.points[faces]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    weights = np.zeros(surface.n_points)
+    np.add.at(weights, faces.ravel(), np.repeat(area / 3, 3))
+    return weights
+
+
+def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton_steps: int = 2):
+    """V3 = 0 as a triangulated surface: marching tetrahedra on the curved subdivided mesh, then
+    ``newton_steps`` projections x <- x - V3 grad V3 / |grad V3|^2 of every vertex onto the discrete
+    isosurface (linear interpolation alone is off by O(spacing^2 * curvature)). With ``normal``
+    given, its values at the final points (before the last, second-order-small step) are returned.
+    """
+    import pyvista as pv
+    from ngsolve import CF, grad
+
+    xyz, tets, mapped = subdivided_tets(mesh, subdivision)
+    grid = pv.UnstructuredGrid({pv.CellType.TETRA: tets}, xyz)
+    grid.point_data["V3"] = evaluate_mapped(potential_gf, mapped)[:, 0]
+    surface = grid.contour([0.0], scalars="V3").triangulate().clean()
+    points = np.array(surface.points, dtype=float)
+    parts = [potential_gf, grad(potential_gf)] + ([normal] if normal is not None else [])
+    fields = CF(tuple(parts)).Compile()
+    values = None
+    for _ in range(newton_steps):
+        values = evaluate_at(mesh, fields, points)  # one point location per step
+        value, g = values[:, 0], values[:, 1:4]
+        ok = np.isfinite(values).all(axis=1)
+        points[ok] -= (value[ok] / (g[ok] ** 2).sum(axis=1))[:, None] * g[ok]
+    surface.points = points
+    normal_values = values[:, 4:7] if normal is not None and values is not None else None
+    return surface, normal_values
+
+
+def middle_surface(potential, frames, mesh_result, scene) -> MiddleSurface:
+    """The V3 = 0 isosurface with n0 on it, and its deviation from the known middle surface."""
+    t0 = time.perf_counter()
+    mesh = mesh_result.mesh
+    surface, n0 = extract_isosurface(mesh, potential.gf, max(scene.viz.subdivision, 1), frames.normal)
+    points = np.asarray(surface.points)
+    surface.point_data["n0"] = n0
+    distance, reference = true_middle_surface(scene.geometry)
+    result = MiddleSurface(surface=surface, reference=reference)
+    if distance is not None and surface.n_points:
+        h = scene.geometry.h
+        dist, normal = distance(points)
+        weights = _point_areas(surface)
+        ok = np.isfinite(n0).all(axis=1)
+        cosine = np.clip(np.abs(np.einsum("ij,ij->i", n0[ok], normal[ok])), 0.0, 1.0)
+        angle = np.degrees(np.arccos(cosine))
+        surface.point_data["drift_over_h"] = dist / h
+        result.drift = {"max_drift_over_h": float(np.abs(dist).max() / h),
+                        "mean_drift_over_h": float(np.average(np.abs(dist), weights=weights) / h),
+                        "signed_mean_drift_over_h": float(np.average(dist, weights=weights) / h)}
+        result.normal_angle_deg = {"max": float(angle.max()),
+                                   "mean": float(np.average(angle, weights=weights[ok]))}
+    result.timings["middle_surface"] = time.perf_counter() - t0
+    return result

@@ -1,0 +1,88 @@
+"""Evaluating CoefficientFunctions on curved meshes, as numpy arrays (used by the middle-surface
+stage and by the drawing stage; imports nothing of the workbench's later stages).
+
+``subdivided_tets`` maps a lattice of each reference tetrahedron through the curved element
+map, so a drawing honours curved elements; every sub-tetrahedron is oriented positively."""
+from __future__ import annotations
+
+from functools import lru_cache
+from itertools import permutations
+
+import numpy as np
+
+
+@lru_cache(maxsize=None)
+def reference_lattice(m: int):
+    """Points and sub-tetrahedra of the reference tet {x, y, z >= 0, x + y + z <= 1} split into
+    m^3 congruent pieces: the Kuhn simplex 0 <= w3 <= w2 <= w1 <= m is a union of Freudenthal
+    cells of the unit-cube grid, and the affine map w -> (w1 - w2, w2 - w3, w3)/m takes it onto
+    the reference tet."""
+    m = max(int(m), 1)
+    index = {}
+    points = []
+    for w1 in range(m + 1):
+        for w2 in range(w1 + 1):
+            for w3 in range(w2 + 1):
+                index[(w1, w2, w3)] = len(points)
+                points.append(((w1 - w2) / m, (w2 - w3) / m, w3 / m))
+    tets = []
+    for i in range(m):
+        for j in range(m):
+            for k in range(m):
+                for perm in permutations(range(3)):
+                    path = [(i, j, k)]
+                    for axis in perm:
+                        step = list(path[-1])
+                        step[axis] += 1
+                        path.append(tuple(step))
+                    if all(p in index for p in path):
+                        tets.append([index[p] for p in path])
+    return np.array(points), np.array(tets, dtype=np.int64)
+
+
+def map_points(mesh, ref_points):
+    """The MappedIntegrationPoints of ``ref_points`` on every volume element (element-major)."""
+    from ngsolve import VOL, IntegrationRule
+
+    rule = IntegrationRule(points=[tuple(p) for p in ref_points], weights=[0.0] * len(ref_points))
+    return mesh.MapToAllElements(rule, VOL)
+
+
+def evaluate_mapped(cf, mapped):
+    """Values of ``cf`` at mapped points as an (n, dim) array."""
+    values = np.asarray(cf(mapped))
+    return values.reshape(len(values), -1)
+
+
+def subdivided_tets(mesh, subdivision: int):
+    """(points (n, 3), tets (k, 4), mapped points) with 2**subdivision pieces per element edge.
+
+    Points are per element (fields may be discontinuous across elements, like n0); each
+    sub-tet is reordered where needed so that det(p1 - p0, p2 - p0, p3 - p0) > 0 (VTK's order)."""
+    from ngsolve import CF, x, y, z
+
+    ref, local = reference_lattice(2 ** subdivision)
+    mapped = map_points(mesh, ref)
+    xyz = evaluate_mapped(CF((x, y, z)), mapped)
+    npe = len(ref)
+    tets = (np.arange(mesh.ne)[:, None, None] * npe + local[None, :, :]).reshape(-1, 4)
+    p = xyz[tets]
+    det = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+    flip = det < 0
+    tets[flip, 1], tets[flip, 2] = tets[flip, 2].copy(), tets[flip, 1].copy()
+    return xyz, tets, mapped
+
+
+def evaluate_at(mesh, cf, points):
+    """Values of ``cf`` at physical points (n, 3); points outside the mesh give NaN rows.
+
+    Point location picks some element containing the point: use points off interfaces where
+    ``cf`` jumps."""
+    pts = np.ascontiguousarray(points, dtype=float)
+    located = mesh(pts[:, 0], pts[:, 1], pts[:, 2])
+    found = located["nr"] >= 0
+    dim = cf.dim
+    values = np.full((len(pts), dim), np.nan)
+    if found.any():
+        values[found] = np.asarray(cf(located[found]), dtype=float).reshape(-1, dim)
+    return values

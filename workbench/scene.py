@@ -1,0 +1,419 @@
+"""Scenes: plain, validated, frozen data loaded from TOML (no NGSolve import here).
+
+A scene file looks like::
+
+    kind = "ellipsoid"
+    order = 5
+    needs = ["thickness_potential", "frames", "middle_surface"]
+    [geometry]            # the paper's names: a (along z), b, c, h
+    a = 250.0
+    ...
+    [mesh]                # curvature_safety, maxh, min_layers, refinements
+    [solver]              # method = "auto" | "direct" | "cg+bddc", tol, maxsteps
+    [frames]              # kind = "robust" | "paper", degeneracy_tol
+    [viz]                 # subdivision
+    [amplitudes]          # named scalars for later stages (sliders); never trigger a re-solve
+
+Everything is checked here, before any meshing: an unknown key, a wrong type or a bad value raises
+:class:`~workbench.errors.SceneError` / :class:`~workbench.errors.GeometryError` naming the key
+and the value.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Mapping
+
+from .errors import GeometryError, SceneError
+
+# ---------------------------------------------------------------------------------------------
+# geometry tables (SPEC §2); lengths in µm
+
+
+def _positive(kind: str, **values: float) -> None:
+    for name, v in values.items():
+        if not v > 0:  # also catches NaN
+            raise GeometryError(f"geometry.{name} = {v!r}: must be a positive number ({kind})")
+
+
+@dataclass(frozen=True)
+class EllipsoidGeometry:
+    """Hollow ellipsoid: middle semi-axes a (along z), b (x), c (y), thickness h (SPEC §2)."""
+
+    kind: ClassVar[str] = "ellipsoid"
+    a: float = 250.0
+    b: float = 75.0
+    c: float = 75.0
+    h: float = 15.0
+
+    def validate(self) -> None:
+        _positive(self.kind, a=self.a, b=self.b, c=self.c, h=self.h)
+        smallest = min(self.a, self.b, self.c)
+        if self.h >= 2 * smallest:
+            raise GeometryError(
+                f"geometry.h = {self.h!r}: the inner ellipsoid degenerates "
+                f"(h must be < 2*min(a, b, c) = {2 * smallest!r})")
+
+
+@dataclass(frozen=True)
+class SphereGeometry:
+    """Sphere shell: radii R - h/2 and R + h/2."""
+
+    kind: ClassVar[str] = "sphere"
+    R: float = 100.0
+    h: float = 15.0
+
+    def validate(self) -> None:
+        _positive(self.kind, R=self.R, h=self.h)
+        if self.h >= 2 * self.R:
+            raise GeometryError(
+                f"geometry.h = {self.h!r}: the inner sphere degenerates (h must be < 2*R = {2 * self.R!r})")
+
+
+@dataclass(frozen=True)
+class TorusGeometry:
+    """Torus shell about z: centre-circle radius R, middle tube radius r, tube radii r -+ h/2."""
+
+    kind: ClassVar[str] = "torus"
+    R: float = 200.0
+    r: float = 50.0
+    h: float = 15.0
+
+    def validate(self) -> None:
+        _positive(self.kind, R=self.R, r=self.r, h=self.h)
+        if self.h >= 2 * self.r:
+            raise GeometryError(
+                f"geometry.h = {self.h!r}: the inner torus degenerates (h must be < 2*r = {2 * self.r!r})")
+        if self.r + self.h / 2 >= self.R:
+            raise GeometryError(
+                f"geometry.r = {self.r!r}: the outer torus self-intersects (r + h/2 = "
+                f"{self.r + self.h / 2!r} must be < R = {self.R!r})")
+
+
+@dataclass(frozen=True)
+class ProlateGeometry:
+    """Confocal prolate shell: the middle spheroid has semi-axes a (along z) > b; the inner and
+    outer spheroids share its foci (0, 0, +-f), f = sqrt(a^2 - b^2), and have equatorial semi-axes
+    b -+ h/2 (so h is the equatorial thickness; the polar thickness is smaller)."""
+
+    kind: ClassVar[str] = "prolate"
+    a: float = 250.0
+    b: float = 75.0
+    h: float = 15.0
+
+    def validate(self) -> None:
+        _positive(self.kind, a=self.a, b=self.b, h=self.h)
+        if not self.a > self.b:
+            raise GeometryError(f"geometry.a = {self.a!r}: a prolate shell needs a > b = {self.b!r}")
+        if self.h >= 2 * self.b:
+            raise GeometryError(
+                f"geometry.h = {self.h!r}: the inner spheroid degenerates (h must be < 2*b = {2 * self.b!r})")
+
+
+@dataclass(frozen=True)
+class SlabGeometry:
+    """Plate [-Lx/2, Lx/2] x [-Ly/2, Ly/2] x [-h/2, h/2]; exact thickness potential V3 = z."""
+
+    kind: ClassVar[str] = "slab"
+    Lx: float = 100.0
+    Ly: float = 100.0
+    h: float = 15.0
+
+    def validate(self) -> None:
+        _positive(self.kind, Lx=self.Lx, Ly=self.Ly, h=self.h)
+
+
+GEOMETRIES = {g.kind: g for g in (EllipsoidGeometry, SphereGeometry, TorusGeometry,
+                                  ProlateGeometry, SlabGeometry)}
+
+# ---------------------------------------------------------------------------------------------
+# numerical settings
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Mesh-size controls.
+
+    Netgen's ``maxh`` does not control the size through the thickness (maxh = h still gives about
+    one element across); ``min_layers`` does: the mesh is bisected (``Refine``) until at least 95 %
+    of the inner-surface vertices are ``min_layers`` mesh edges away from the outer surface.
+    ``curvature_safety`` is Netgen's curvaturesafety (smaller = coarser along curved surfaces).
+    ``refinements`` extra uniform bisections are applied on top (for h-studies)."""
+
+    maxh: float = 1e10
+    curvature_safety: float = 2.0
+    min_layers: int = 2
+    refinements: int = 0
+
+    def validate(self) -> None:
+        if not self.maxh > 0:
+            raise SceneError(f"mesh.maxh = {self.maxh!r}: must be a positive number")
+        if not self.curvature_safety > 0:
+            raise SceneError(f"mesh.curvature_safety = {self.curvature_safety!r}: must be positive")
+        if not 1 <= self.min_layers <= 16:
+            raise SceneError(f"mesh.min_layers = {self.min_layers!r}: must be between 1 and 16")
+        if not 0 <= self.refinements <= 6:
+            raise SceneError(f"mesh.refinements = {self.refinements!r}: must be between 0 and 6")
+
+
+SOLVER_METHODS = ("auto", "direct", "cg+bddc")
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
+    ``auto_threshold`` dofs and CG + BDDC above it (see benchmarks/thickness.py for the crossover)."""
+
+    method: str = "auto"
+    tol: float = 1e-12
+    maxsteps: int = 2000
+    auto_threshold: int = 300_000
+
+    def validate(self) -> None:
+        if self.method not in SOLVER_METHODS:
+            raise SceneError(f"solver.method = {self.method!r}: must be one of {', '.join(SOLVER_METHODS)}")
+        if not 0 < self.tol < 1:
+            raise SceneError(f"solver.tol = {self.tol!r}: must be in (0, 1)")
+        if self.maxsteps < 1:
+            raise SceneError(f"solver.maxsteps = {self.maxsteps!r}: must be >= 1")
+        if self.auto_threshold < 0:
+            raise SceneError(f"solver.auto_threshold = {self.auto_threshold!r}: must be >= 0")
+
+
+FRAME_KINDS = ("robust", "paper")
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """Tangent frame (SPEC §4). ``paper``: V1 = i_z^grad V3/|.|, V2 = i_y^grad V3/|.| (Eqs. 21-22);
+    ``robust``: V1 = i_z^n0 normalized (reference vector i_x where |i_z^n0| < degeneracy_tol),
+    V2 = n0^V1. ``degeneracy_tol`` bounds |i_z^n0| and |i_y^n0| in the degeneracy report."""
+
+    kind: str = "robust"
+    degeneracy_tol: float = 0.05
+
+    def validate(self) -> None:
+        if self.kind not in FRAME_KINDS:
+            raise SceneError(f"frames.kind = {self.kind!r}: must be one of {', '.join(FRAME_KINDS)}")
+        if not 0 < self.degeneracy_tol < 1:
+            raise SceneError(f"frames.degeneracy_tol = {self.degeneracy_tol!r}: must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class VizSpec:
+    """Output: ``subdivision`` refines each curved element for drawing (0 = vertices only)."""
+
+    subdivision: int = 2
+
+    def validate(self) -> None:
+        if not 0 <= self.subdivision <= 6:
+            raise SceneError(f"viz.subdivision = {self.subdivision!r}: must be between 0 and 6")
+
+
+# stage names a scene may ask for, with what each needs first
+STAGES = {
+    "thickness_potential": (),
+    "frames": ("thickness_potential",),
+    "middle_surface": ("thickness_potential", "frames"),
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A whole scene: what to build (geometry), how (order, mesh, solver) and what to compute
+    (``needs``, closed under the stage dependencies)."""
+
+    geometry: Any
+    order: int = 3
+    needs: tuple[str, ...] = ("thickness_potential",)
+    name: str = "scene"
+    mesh: MeshSpec = field(default_factory=MeshSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+    frames: FrameSpec = field(default_factory=FrameSpec)
+    viz: VizSpec = field(default_factory=VizSpec)
+    amplitudes: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def kind(self) -> str:
+        return self.geometry.kind
+
+    def amplitude(self, name: str, default: float = 0.0) -> float:
+        return dict(self.amplitudes).get(name, default)
+
+    def replace(self, **changes) -> "Scene":
+        """A new validated scene with top-level fields replaced (``geometry=...``, ``order=...``)."""
+        new = dataclasses.replace(self, **changes)
+        new.validate()
+        return new
+
+    def validate(self) -> None:
+        if isinstance(self.order, bool) or not isinstance(self.order, int) or not 1 <= self.order <= 8:
+            raise SceneError(f"order = {self.order!r}: must be an integer between 1 and 8")
+        for stage in self.needs:
+            if stage not in STAGES:
+                raise SceneError(f"needs: unknown stage {stage!r}; known: {', '.join(STAGES)}")
+        for name, value in self.amplitudes:
+            if not math.isfinite(value):
+                raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")
+        self.geometry.validate()
+        for part in (self.mesh, self.solver, self.frames, self.viz):
+            part.validate()
+
+    def to_dict(self) -> dict:
+        """Plain data that :func:`scene_from_dict` turns back into this scene."""
+        out = {"name": self.name, "kind": self.kind, "order": self.order, "needs": list(self.needs)}
+        for key in ("geometry", "mesh", "solver", "frames", "viz"):
+            out[key] = dataclasses.asdict(getattr(self, key))
+        out["amplitudes"] = dict(self.amplitudes)
+        return out
+
+
+def closure(needs) -> tuple[str, ...]:
+    """``needs`` plus every stage they depend on, in pipeline order."""
+    wanted: set[str] = set()
+
+    def add(stage):
+        if stage not in wanted:
+            wanted.add(stage)
+            for dep in STAGES[stage]:
+                add(dep)
+
+    for stage in needs:
+        add(stage)
+    return tuple(s for s in STAGES if s in wanted)
+
+
+# ---------------------------------------------------------------------------------------------
+# from plain data
+
+
+def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
+    """Check one value against the type of its default; ints may stand for floats."""
+    where = f"{section}.{key}" if section else key
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SceneError(f"{where} = {value!r}: must be true or false")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SceneError(f"{where} = {value!r}: must be a number")
+        value = float(value)
+        if math.isnan(value):
+            # a NaN length is a geometry error; elsewhere a scene error
+            err = GeometryError if section == "geometry" else SceneError
+            raise err(f"{where} = nan: must be a number, not NaN")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{where} = {value!r}: must be an integer")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise SceneError(f"{where} = {value!r}: must be a string")
+        return value
+    return value
+
+
+def _build(cls, section: str, data: Any):
+    if not isinstance(data, Mapping):
+        raise SceneError(f"[{section}] must be a table, got {data!r}")
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise SceneError(f"[{section}] unknown key {unknown[0]!r}; allowed: {', '.join(names)}")
+    values = {}
+    for key, value in data.items():
+        f = names[key]
+        default = f.default if f.default is not dataclasses.MISSING else None
+        values[key] = _coerce(section, key, value, default)
+    return cls(**values)
+
+
+TOP_KEYS = ("name", "kind", "order", "needs", "geometry", "mesh", "solver", "frames", "viz", "amplitudes")
+
+
+def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
+    """Validate plain data (a parsed TOML document) into a :class:`Scene`."""
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise SceneError(f"unknown top-level key {unknown[0]!r}; allowed: {', '.join(TOP_KEYS)}")
+    kind = data.get("kind")
+    if kind not in GEOMETRIES:
+        raise SceneError(f"kind = {kind!r}: must be one of {', '.join(GEOMETRIES)}")
+    geometry = _build(GEOMETRIES[kind], "geometry", data.get("geometry", {}))
+    order = data.get("order", 3)
+    needs = data.get("needs", ["thickness_potential"])
+    if isinstance(needs, str) or not all(isinstance(s, str) for s in needs):
+        raise SceneError(f"needs = {needs!r}: must be a list of stage names")
+    amplitudes = data.get("amplitudes", {})
+    if not isinstance(amplitudes, Mapping):
+        raise SceneError(f"[amplitudes] must be a table, got {amplitudes!r}")
+    amps = []
+    for key, value in sorted(amplitudes.items()):
+        amps.append((key, _coerce("amplitudes", key, value, 0.0)))
+    scene_name = data.get("name", name)
+    if not isinstance(scene_name, str):
+        raise SceneError(f"name = {scene_name!r}: must be a string")
+    scene = Scene(
+        geometry=geometry,
+        order=order,
+        needs=closure(needs) if all(s in STAGES for s in needs) else tuple(needs),
+        name=scene_name,
+        mesh=_build(MeshSpec, "mesh", data.get("mesh", {})),
+        solver=_build(SolverSpec, "solver", data.get("solver", {})),
+        frames=_build(FrameSpec, "frames", data.get("frames", {})),
+        viz=_build(VizSpec, "viz", data.get("viz", {})),
+        amplitudes=tuple(amps),
+    )
+    scene.validate()
+    return scene
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"geometry.h=10"`` -> (["geometry", "h"], 10). The value is read as a TOML value
+    (numbers, booleans, quoted strings, arrays); anything else is taken as a bare string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not raw.strip():
+        raise SceneError(f"--set {text!r}: expected KEY=VALUE, e.g. geometry.h=10")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if raw.lower() == "nan":
+            value = float("nan")
+        else:
+            value = raw
+    return key.split("."), value
+
+
+def apply_overrides(data: dict, overrides) -> dict:
+    """Apply ``--set`` style overrides to plain scene data (a deep copy is returned)."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = data
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise SceneError(f"--set {text!r}: {part!r} is not a table")
+        node[path[-1]] = value
+    return data
+
+
+def load_scene(path: str | Path, overrides=()) -> Scene:
+    """Read a scene TOML file, apply ``--set`` overrides, validate."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML ({exc})") from None
+    data = apply_overrides(data, overrides)
+    return scene_from_dict(data, name=path.stem)

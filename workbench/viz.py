@@ -1,0 +1,103 @@
+"""Drawing: curved meshes and fields to pyvista, VTU for ParaView, offscreen PNG.
+
+pyvista is imported here only, on first use.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .sampling import evaluate_mapped, subdivided_tets
+
+
+def _pyvista():
+    # headless: render through EGL (Mesa) rather than an X server
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv
+    if os.environ.get("WORKBENCH_OFFSCREEN", "1") != "0":
+        pv.OFF_SCREEN = True
+    return pv
+
+
+def to_pyvista(mesh, fields: dict, subdivision: int = 2):
+    """An UnstructuredGrid of the curved mesh with each element split 2**subdivision times per
+    edge (points per element, so discontinuous fields like n0 stay exact at element level);
+    ``fields`` maps names to CoefficientFunctions."""
+    pv = _pyvista()
+    xyz, tets, mapped = subdivided_tets(mesh, subdivision)
+    grid = pv.UnstructuredGrid({pv.CellType.TETRA: tets}, xyz)
+    for name, cf in fields.items():
+        values = evaluate_mapped(cf, mapped)
+        grid.point_data[name] = values[:, 0] if values.shape[1] == 1 else values
+    return grid
+
+
+def result_grid(results):
+    """The grid of a pipeline :class:`~workbench.pipeline.Results`: V3, n0, V1, V2 where computed."""
+    fields = {}
+    if results.thickness_potential is not None:
+        fields["V3"] = results.thickness_potential.gf
+    if results.frames is not None:
+        fields["n0"] = results.frames.normal
+        fields["V1"] = results.frames.tangent1
+        fields["V2"] = results.frames.tangent2
+    return to_pyvista(results.mesh.mesh, fields, results.scene.viz.subdivision)
+
+
+def write_vtu(grid, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    grid.save(str(path))
+    return path
+
+
+def render(grid, scalars: str | None = "V3", surface=None, vectors: str | None = None,
+           path=None, window_size=(1200, 900), title: str | None = None, clip: bool = True,
+           glyph_count: int = 300):
+    """Offscreen picture. Top: the shell cut open by the plane y = 0, coloured by ``scalars``
+    (the cut face shows the field through the thickness). Bottom, if ``surface`` is given: that
+    surface (the middle surface) coloured by its drift / h, with arrows of ``vectors`` on it.
+    Writes ``path`` (PNG) if given and returns the image as an (h, w, 3) array."""
+    pv = _pyvista()
+    rows = 2 if surface is not None and surface.n_points else 1
+    plotter = pv.Plotter(off_screen=True, shape=(rows, 1),
+                         window_size=[window_size[0], window_size[1] * rows // 2])
+    plotter.set_background("white")
+    bar = {"color": "black", "vertical": True, "position_x": 0.86, "position_y": 0.2, "height": 0.6}
+
+    def camera():
+        # look at the cut face from +y and a little above, the long axis z horizontal
+        plotter.view_vector((0.5, 1.0, 0.15), viewup=(1, 0, 0))
+        plotter.camera.zoom(1.5)
+
+    # keep the half y <= 0: its cut face y = 0 shows the potential through the thickness
+    shown = grid.clip(normal=(0, 1, 0), origin=(0, 0, 0), invert=True) if clip else grid
+    shown = shown.extract_surface()
+    if scalars is not None and scalars in grid.point_data:
+        plotter.add_mesh(shown, scalars=scalars, cmap="coolwarm", scalar_bar_args={"title": scalars, **bar})
+    else:
+        plotter.add_mesh(shown, color="lightgrey")
+    if title:
+        plotter.add_text(title, font_size=10, color="black")
+    camera()
+    if rows == 2:
+        plotter.subplot(1, 0)
+        if "drift_over_h" in surface.point_data:
+            plotter.add_mesh(surface, scalars="drift_over_h", cmap="viridis",
+                             scalar_bar_args={"title": "drift / h", **bar})
+        else:
+            plotter.add_mesh(surface, color="gold")
+        if vectors is not None and vectors in surface.point_data:
+            step = max(1, surface.n_points // glyph_count)
+            sub = pv.PolyData(np.asarray(surface.points)[::step])
+            sub.point_data[vectors] = np.asarray(surface.point_data[vectors])[::step]
+            b = surface.bounds
+            size = 0.04 * max(b[1] - b[0], b[3] - b[2], b[5] - b[4])
+            plotter.add_mesh(sub.glyph(orient=vectors, scale=False, factor=size), color="black")
+        plotter.add_text(f"middle surface V3 = 0, arrows: {vectors}", font_size=10, color="black")
+        camera()
+    image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
+    plotter.close()
+    return image
