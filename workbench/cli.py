@@ -79,6 +79,8 @@ def run(args) -> int:
                title=f"{scene.name}: thickness potential V3 (cut y = 0)")
         written.append(png)
     summary["timings"]["output"] = time.perf_counter() - t0
+    # total: every stage of the run, drawing and files included (imports excluded)
+    summary["timings"]["total"] += summary["timings"]["output"]
     summary["files"] = [str(p) for p in written]
     (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
     print(table(summary))
