@@ -165,12 +165,14 @@ SOLVER_METHODS = ("auto", "direct", "cg+bddc")
 @dataclass(frozen=True)
 class SolverSpec:
     """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
-    ``auto_threshold`` dofs and CG + BDDC above it (see benchmarks/thickness.py for the crossover)."""
+    ``auto_threshold`` dofs and CG + BDDC above it. Measured crossover (benchmarks/thickness.py,
+    Table 1 shell, 2 cores): one layer of elements, direct wins up to 2.2e5 dofs (2.8 s vs 3.2 s);
+    two layers, BDDC wins from 1e5 dofs (1.2 s vs 1.6 s; 2.6 s vs 5.1 s and half the memory at 2.2e5)."""
 
     method: str = "auto"
     tol: float = 1e-12
     maxsteps: int = 2000
-    auto_threshold: int = 300_000
+    auto_threshold: int = 200_000
 
     def validate(self) -> None:
         if self.method not in SOLVER_METHODS:
