@@ -19,7 +19,29 @@ THICKNESS_FACES = {
     "torus": ("outer", "inner"),
     "prolate": ("outer", "inner"),
     "slab": ("top", "bottom"),
+    "bean": ("outer", "inner"),
+    "patch": ("outer", "inner"),
+    "annulus": ("outer", "inner"),
 }
+
+# face pairs of the face-pair potentials V1, V2 (Eqs. 25-26): value -1 on the first, +1 on the second
+FACE_PAIRS = {
+    "patch": {"V1": ("theta-", "theta+"), "V2": ("z-", "z+")},
+    "slab": {"V1": ("x-", "x+"), "V2": ("y-", "y+")},
+}
+
+# sides of a slit geometry: the materials above (y > 0) and below (y < 0) the plane y = 0; the
+# slit is the part x > 0 of that plane, between UPPER[0] and LOWER[0]
+UPPER = ("upper+", "upper-")
+LOWER = ("lower+", "lower-")
+
+
+def has_slit(geometry) -> bool:
+    return bool(getattr(geometry, "slit", False))
+
+
+def has_poles(geometry) -> bool:
+    return getattr(geometry, "pole_cut", 1.0) < 1.0
 
 
 def prolate_spheroids(g):
@@ -31,16 +53,21 @@ def prolate_spheroids(g):
 
 
 def csg_geometry(geometry):
-    """The Netgen ``CSGeometry`` of a validated geometry spec, boundaries named per SPEC §2."""
+    """The Netgen geometry of a validated geometry spec, boundaries named per SPEC §2
+    (``CSGeometry``; a 2D ``SplineGeometry`` for the annulus)."""
+    if geometry.kind == "annulus":
+        return _annulus_geometry(geometry)
     from netgen.csg import CSGeometry, Ellipsoid, Plane, Pnt, Sphere, Torus, Vec
 
     g = geometry
     o = Pnt(0, 0, 0)
     kind = g.kind
-    if kind == "ellipsoid":
+    if kind in ("ellipsoid", "patch"):
         def ell(d):  # semi-axis vectors: a along z, b along x, c along y
             return Ellipsoid(o, Vec(0, 0, g.a + d), Vec(g.b + d, 0, 0), Vec(0, g.c + d, 0))
         solid = ell(g.h / 2).bc("outer") - ell(-g.h / 2).bc("inner")
+    elif kind == "bean":
+        return _bean_geometry(g)
     elif kind == "sphere":
         solid = Sphere(o, g.R + g.h / 2).bc("outer") - Sphere(o, g.R - g.h / 2).bc("inner")
     elif kind == "torus":
@@ -53,13 +80,125 @@ def csg_geometry(geometry):
     elif kind == "slab":
         x, y, z = g.Lx / 2, g.Ly / 2, g.h / 2
         solid = (Plane(Pnt(0, 0, z), Vec(0, 0, 1)).bc("top") * Plane(Pnt(0, 0, -z), Vec(0, 0, -1)).bc("bottom")
-                 * Plane(Pnt(x, 0, 0), Vec(1, 0, 0)).bc("lateral") * Plane(Pnt(-x, 0, 0), Vec(-1, 0, 0)).bc("lateral")
-                 * Plane(Pnt(0, y, 0), Vec(0, 1, 0)).bc("lateral") * Plane(Pnt(0, -y, 0), Vec(0, -1, 0)).bc("lateral"))
+                 * Plane(Pnt(x, 0, 0), Vec(1, 0, 0)).bc("x+") * Plane(Pnt(-x, 0, 0), Vec(-1, 0, 0)).bc("x-")
+                 * Plane(Pnt(0, y, 0), Vec(0, 1, 0)).bc("y+") * Plane(Pnt(0, -y, 0), Vec(0, -1, 0)).bc("y-"))
     else:  # unreachable for validated scenes
         raise ValueError(f"geometry kind {kind!r} has no CSG builder")
+    if kind == "patch":
+        # Plane(p, n) keeps the side (x - p).n <= 0: n is the outward normal of the face
+        t0, t1 = math.radians(g.theta_min), math.radians(g.theta_max)
+        solid = (solid * Plane(o, Vec(math.sin(t0), -math.cos(t0), 0)).bc("theta-")
+                 * Plane(o, Vec(-math.sin(t1), math.cos(t1), 0)).bc("theta+")
+                 * Plane(Pnt(0, 0, g.z_min), Vec(0, 0, -1)).bc("z-")
+                 * Plane(Pnt(0, 0, g.z_max), Vec(0, 0, 1)).bc("z+"))
+    solid = _cut_poles(g, solid)
     geo = CSGeometry()
-    geo.Add(solid)
+    if has_slit(g):
+        # four quadrant domains: every face descriptor then has one (domin, domout) pair, so the
+        # half x > 0 of the plane y = 0 (the slit) can be told from the half x < 0 (the seam)
+        for name, quadrant in _quadrants():
+            geo.Add((solid * quadrant).mat(name))
+    else:
+        geo.Add(solid)
     return geo
+
+
+def _cut_poles(g, solid):
+    """Open the poles: keep pole- <= z <= pole+ (faces named pole-, pole+)."""
+    if not has_poles(g):
+        return solid
+    from netgen.csg import Plane, Pnt, Vec
+    z_minus, z_plus = g.pole_z
+    return (solid * Plane(Pnt(0, 0, z_plus), Vec(0, 0, 1)).bc("pole+")
+            * Plane(Pnt(0, 0, z_minus), Vec(0, 0, -1)).bc("pole-"))
+
+
+def _quadrants():
+    """(material name, half-space product) of the four quadrants of the (x, y) plane."""
+    half = _half_spaces()
+    return ((UPPER[0], half["y+"] * half["x+"]), (UPPER[1], half["y+"] * half["x-"]),
+            (LOWER[1], half["y-"] * half["x-"]), (LOWER[0], half["y-"] * half["x+"]))
+
+
+def _half_spaces():
+    """The half-spaces x >= 0, x <= 0, ... bounded by the coordinate planes, as shared Plane
+    objects: the bean's tangential joints and the slit's quadrant split lie on the same planes,
+    and Netgen finds no edges when one plane comes as several separate surface objects."""
+    if _half_spaces.cache is None:
+        from netgen.csg import Plane, Pnt, Vec
+        o = Pnt(0, 0, 0)
+        _half_spaces.cache = {f"{axis}{sign}": Plane(o, Vec(*[(-1.0 if sign == "+" else 1.0) * (i == k)
+                                                               for i in range(3)]))
+                              for k, axis in enumerate("xyz") for sign in "+-"}
+    return _half_spaces.cache
+
+
+_half_spaces.cache = None
+
+
+def _bean_geometry(g):
+    """The bean: four ellipsoid pieces (anterior/posterior x dorsal/ventral) joined tangentially
+    on z = 0 and x = 0 (equal cross-sections there), inner and outer surfaces the pieces with
+    every middle semi-axis -+ h/2. Each piece is meshed as its own domain, split again by y = 0
+    into quadrant materials: as one union Netgen finds no edges along the tangential joints once
+    any other face (a pole, the slit) is added; as eight domains it meshes in a fraction of a
+    second, and the joints become interior faces."""
+    from netgen.csg import CSGeometry, Ellipsoid, Pnt, Vec
+
+    o = Pnt(0, 0, 0)
+    half = _half_spaces()
+    geo = CSGeometry()
+    for za, zside in ((g.anterior, "z+"), (g.posterior, "z-")):
+        for xa, xside in ((g.dorsal, "x+"), (g.ventral, "x-")):
+            def piece(d):
+                return Ellipsoid(o, Vec(0, 0, za + d), Vec(xa + d, 0, 0), Vec(0, g.lateral + d, 0))
+            shell = (piece(g.h / 2).bc("outer") - piece(-g.h / 2).bc("inner")) * half[zside] * half[xside]
+            shell = _cut_poles(g, shell)
+            for name, quadrant in _quadrants():
+                if name.endswith(xside[1]):  # the quadrant on this piece's side of x = 0
+                    geo.Add((shell * quadrant).mat(name))
+    return geo
+
+
+def _annulus_geometry(g):
+    """2D annulus with two domains, upper (y > 0) and lower (y < 0); the segment y = 0, x > 0 is
+    the slit, y = 0, x < 0 the seam. Circles are exact (rational quadratic splines)."""
+    from netgen.geom2d import SplineGeometry
+
+    geo = SplineGeometry()
+    pts = {}
+    for r in (g.ri, g.re):
+        for k, (cx, cy) in enumerate(((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))):
+            pts[(r, k)] = geo.AppendPoint(r * cx, r * cy)
+    # domains: 1 = upper, 2 = lower; arcs run counter-clockwise, domain on the left
+    for r, bc, inside_left in ((g.re, "outer", True), (g.ri, "inner", False)):
+        for k0 in (0, 2, 4, 6):
+            p0, p1, p2 = pts[(r, k0)], pts[(r, k0 + 1)], pts[(r, (k0 + 2) % 8)]
+            dom = 1 if k0 < 4 else 2
+            left, right = (dom, 0) if inside_left else (0, dom)
+            geo.Append(["spline3", p0, p1, p2], bc=bc, leftdomain=left, rightdomain=right)
+    geo.Append(["line", pts[(g.ri, 0)], pts[(g.re, 0)]], bc="slit", leftdomain=1, rightdomain=2)
+    geo.Append(["line", pts[(g.re, 4)], pts[(g.ri, 4)]], bc="seam", leftdomain=1, rightdomain=2)
+    geo.SetMaterial(1, "upper")
+    geo.SetMaterial(2, "lower")
+    return geo
+
+
+def _name_interfaces(ngmesh) -> None:
+    """Name the interior faces of a slit geometry: "slit" between upper+ and lower+, "seam"
+    between upper- and lower-, "cut" on x = 0."""
+    if ngmesh.dim != 3:
+        return
+    materials = {i + 1: ngmesh.GetMaterial(i + 1) for i in range(len(ngmesh.GetRegionNames(dim=3)))}
+    for i in range(ngmesh.GetNFaceDescriptors()):
+        fd = ngmesh.FaceDescriptor(i + 1)
+        if fd.domin == 0 or fd.domout == 0:
+            continue
+        pair = {materials[fd.domin], materials[fd.domout]}
+        name = ("slit" if pair == {UPPER[0], LOWER[0]} else
+                "seam" if pair == {UPPER[1], LOWER[1]} else "cut")
+        fd.bc = i + 1
+        ngmesh.SetBCName(i, name)
 
 
 @dataclass
@@ -91,7 +230,10 @@ def thickness_layers(mesh, faces) -> dict:
     from scipy.sparse.csgraph import shortest_path
 
     ngm = mesh.ngmesh
-    tets = ngm.Elements3D().NumPy()["nodes"][:, :4].astype(np.int64) - 1  # netgen counts from 1
+    if mesh.dim == 3:
+        cells = ngm.Elements3D().NumPy()["nodes"][:, :4].astype(np.int64) - 1  # netgen counts from 1
+    else:
+        cells = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
     nv = mesh.nv
     top, bottom = set(), set()
     for el in mesh.Elements(_bnd()):
@@ -101,9 +243,10 @@ def thickness_layers(mesh, faces) -> dict:
             bottom.update(v.nr for v in el.vertices)
     if not top or not bottom:
         return {"min": 0.0, "p5": 0.0, "mean": 0.0}
-    pairs = [(i, j) for i in range(4) for j in range(i + 1, 4)]
-    rows = np.concatenate([tets[:, i] for i, _ in pairs])
-    cols = np.concatenate([tets[:, j] for _, j in pairs])
+    corners = cells.shape[1]
+    pairs = [(i, j) for i in range(corners) for j in range(i + 1, corners)]
+    rows = np.concatenate([cells[:, i] for i, _ in pairs])
+    cols = np.concatenate([cells[:, j] for _, j in pairs])
     # one extra "source" vertex joined to the whole first face: a multi-source BFS in one call
     src = np.fromiter(top, dtype=np.int64)
     rows = np.concatenate([rows, np.full(len(src), nv)])
@@ -125,8 +268,13 @@ def generate_mesh(scene):
 
     t0 = time.perf_counter()
     try:
-        ngmesh = csg_geometry(scene.geometry).GenerateMesh(
-            maxh=scene.mesh.maxh, curvaturesafety=scene.mesh.curvature_safety)
+        geo = csg_geometry(scene.geometry)
+        if scene.kind == "annulus":
+            ngmesh = geo.GenerateMesh(maxh=min(scene.mesh.maxh, scene.geometry.maxh))
+        else:
+            ngmesh = geo.GenerateMesh(maxh=scene.mesh.maxh, curvaturesafety=scene.mesh.curvature_safety)
+        if has_slit(scene.geometry):
+            _name_interfaces(ngmesh)
     except Exception as exc:  # netgen raises NgException (a plain Exception)
         raise MeshingError(
             f"Netgen could not mesh {scene.kind} geometry {scene.geometry} with mesh.maxh = "

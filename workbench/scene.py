@@ -48,6 +48,8 @@ class EllipsoidGeometry:
     b: float = 75.0
     c: float = 75.0
     h: float = 15.0
+    slit: bool = False
+    pole_cut: float = 1.0
 
     def validate(self) -> None:
         _positive(self.kind, a=self.a, b=self.b, c=self.c, h=self.h)
@@ -56,6 +58,23 @@ class EllipsoidGeometry:
             raise GeometryError(
                 f"geometry.h = {self.h!r}: the inner ellipsoid degenerates "
                 f"(h must be < 2*min(a, b, c) = {2 * smallest!r})")
+        _check_openings(self)
+
+    @property
+    def pole_z(self) -> tuple[float, float]:
+        """z of the polar faces (pole-, pole+) where the poles are open."""
+        return -self.pole_cut * self.a, self.pole_cut * self.a
+
+
+def _check_openings(g) -> None:
+    """Polar openings and slit (SPEC §2-3): a slit needs open poles, or the angle is singular."""
+    if not 0.5 <= g.pole_cut <= 1.0:
+        raise GeometryError(f"geometry.pole_cut = {g.pole_cut!r}: must be in [0.5, 1] "
+                            "(the polar faces sit at z = +-pole_cut * a; 1 closes the poles)")
+    if g.slit and g.pole_cut >= 1.0:
+        raise GeometryError(
+            "geometry.slit = true with closed poles (pole_cut = 1.0): the angular potential is "
+            "singular where the slit's edge runs through the material; open the poles, e.g. pole_cut = 0.95")
 
 
 @dataclass(frozen=True)
@@ -126,8 +145,94 @@ class SlabGeometry:
         _positive(self.kind, Lx=self.Lx, Ly=self.Ly, h=self.h)
 
 
-GEOMETRIES = {g.kind: g for g in (EllipsoidGeometry, SphereGeometry, TorusGeometry,
-                                  ProlateGeometry, SlabGeometry)}
+@dataclass(frozen=True)
+class BeanGeometry:
+    """The embryo of Sect. 5.2: four ellipsoid pieces joined tangentially on the planes z = 0 and
+    x = 0 (middle semi-axes: ``anterior`` for z > 0, ``posterior`` for z < 0; ``dorsal`` for x > 0,
+    ``ventral`` for x < 0; ``lateral`` along y). Defaults: length 500 (AP), 175 (DV, "CE"),
+    165 (LR, "DF"); the posterior pole is rounder (shorter semi-axis), the dorsal side flatter.
+    Inner and outer surfaces are the pieces with every semi-axis -+ h/2."""
+
+    kind: ClassVar[str] = "bean"
+    anterior: float = 265.0
+    posterior: float = 235.0
+    dorsal: float = 80.0
+    ventral: float = 95.0
+    lateral: float = 82.5
+    h: float = 15.0
+    slit: bool = False
+    pole_cut: float = 1.0
+
+    def validate(self) -> None:
+        _positive(self.kind, anterior=self.anterior, posterior=self.posterior, dorsal=self.dorsal,
+                  ventral=self.ventral, lateral=self.lateral, h=self.h)
+        smallest = min(self.anterior, self.posterior, self.dorsal, self.ventral, self.lateral)
+        if self.h >= 2 * smallest:
+            raise GeometryError(f"geometry.h = {self.h!r}: the inner surface degenerates "
+                                f"(h must be < 2 * the smallest semi-axis = {2 * smallest!r})")
+        _check_openings(self)
+
+    @property
+    def pole_z(self) -> tuple[float, float]:
+        return -self.pole_cut * self.posterior, self.pole_cut * self.anterior
+
+    @property
+    def length(self) -> float:
+        return self.anterior + self.posterior
+
+
+@dataclass(frozen=True)
+class PatchGeometry:
+    """A piece of the hollow ellipsoid (a, b, c, h) cut by the half-planes theta = theta_min,
+    theta_max (degrees about z) and the planes z = z_min, z_max (Fig. 6): six faces."""
+
+    kind: ClassVar[str] = "patch"
+    a: float = 250.0
+    b: float = 75.0
+    c: float = 75.0
+    h: float = 15.0
+    theta_min: float = -30.0
+    theta_max: float = 30.0
+    z_min: float = -100.0
+    z_max: float = 100.0
+
+    def validate(self) -> None:
+        _positive(self.kind, a=self.a, b=self.b, c=self.c, h=self.h)
+        if self.h >= 2 * min(self.a, self.b, self.c):
+            raise GeometryError(f"geometry.h = {self.h!r}: the inner ellipsoid degenerates")
+        if not -180.0 < self.theta_min < self.theta_max < 180.0 or self.theta_max - self.theta_min >= 180.0:
+            raise GeometryError(
+                f"geometry.theta_min, theta_max = {self.theta_min!r}, {self.theta_max!r}: need "
+                "-180 < theta_min < theta_max < 180 and a wedge narrower than 180 degrees")
+        inner_a = self.a - self.h / 2
+        if not -inner_a < self.z_min < self.z_max < inner_a:
+            raise GeometryError(f"geometry.z_min, z_max = {self.z_min!r}, {self.z_max!r}: need "
+                                f"-{inner_a!r} < z_min < z_max < {inner_a!r} (inside the inner pole)")
+
+
+@dataclass(frozen=True)
+class AnnulusGeometry:
+    """2D annulus ri <= r <= re with a slit along theta = 0 (the Appendix); h = re - ri."""
+
+    kind: ClassVar[str] = "annulus"
+    ri: float = 0.9
+    re: float = 1.0
+    maxh: float = 0.05
+
+    def validate(self) -> None:
+        _positive(self.kind, ri=self.ri, re=self.re, maxh=self.maxh)
+        if not self.re > self.ri:
+            raise GeometryError(f"geometry.re = {self.re!r}: must exceed ri = {self.ri!r}")
+
+    @property
+    def h(self) -> float:
+        return self.re - self.ri
+
+    slit: ClassVar[bool] = True
+
+
+GEOMETRIES = {g.kind: g for g in (EllipsoidGeometry, SphereGeometry, TorusGeometry, ProlateGeometry,
+                                  SlabGeometry, BeanGeometry, PatchGeometry, AnnulusGeometry)}
 
 # ---------------------------------------------------------------------------------------------
 # numerical settings
