@@ -28,10 +28,17 @@ def table(summary: dict) -> str:
     if "mesh" in summary:
         m = summary["mesh"]
         rows += [("elements", m["ne"]), ("bisections", m["bisections"]),
-                 ("layers (p5/mean)", f"{m['layers']['p5']:g} / {m['layers']['mean']:.2f}")]
+                 ("layers (median/mean)", f"{m['layers']['median']:g} / {m['layers']['mean']:.2f}")]
     for key in ("ndof", "capacitance", "residual", "degenerate_fraction"):
         if key in summary:
             rows.append((key, summary[key]))
+    for name, pot in summary.get("potentials", {}).items():
+        rows.append((f"potential {name}: ndof, s", f"{pot['ndof']}, {pot['time_s']:.3f}"))
+        if "jump" in pot:
+            rows.append((f"  [{name}] across slit min, max", f"{pot['jump']['min']:.8f}, {pot['jump']['max']:.8f}"))
+    if "basis" in summary:
+        rows.append(("basis duality error, min J", f"{summary['basis']['duality_error']:.2e}, "
+                                                   f"{summary['basis']['min_J']:.4g}"))
     if "mid_surface" in summary:
         rows.append(("drift/h max, mean", f"{summary['mid_surface']['max_drift_over_h']:.3e}, "
                                           f"{summary['mid_surface']['mean_drift_over_h']:.3e}"))

@@ -224,8 +224,9 @@ def thickness_layers(mesh, faces) -> dict:
     """Elements through the thickness, measured as the graph distance (in mesh edges) from each
     vertex of the second face in ``faces`` to the first: {min, p5, mean} over those vertices.
 
-    One layer of tetrahedra gives 1 everywhere; each bisection doubles it (up to the few new
-    edges that join the two faces directly, hence the 5th percentile as the robust figure)."""
+    One layer of tetrahedra gives 1 everywhere; each refinement doubles it, except at vertices
+    next to faces that cross the thickness (slit, cuts, lateral faces), whose triangulation keeps
+    edges joining the two faces directly: the median is the robust figure."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import shortest_path
 
@@ -242,7 +243,7 @@ def thickness_layers(mesh, faces) -> dict:
         elif el.mat == faces[1]:
             bottom.update(v.nr for v in el.vertices)
     if not top or not bottom:
-        return {"min": 0.0, "p5": 0.0, "mean": 0.0}
+        return {"min": 0.0, "p5": 0.0, "median": 0.0, "mean": 0.0}
     corners = cells.shape[1]
     pairs = [(i, j) for i in range(corners) for j in range(i + 1, corners)]
     rows = np.concatenate([cells[:, i] for i, _ in pairs])
@@ -254,7 +255,8 @@ def thickness_layers(mesh, faces) -> dict:
     graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv + 1, nv + 1)).tocsr()
     dist = shortest_path(graph, directed=False, unweighted=True, indices=[nv])[0] - 1.0
     d = dist[np.fromiter(bottom, dtype=np.int64)]
-    return {"min": float(d.min()), "p5": float(np.percentile(d, 5)), "mean": float(d.mean())}
+    return {"min": float(d.min()), "p5": float(np.percentile(d, 5)), "median": float(np.median(d)),
+            "mean": float(d.mean())}
 
 
 def _bnd():
@@ -308,7 +310,7 @@ def mesh_scene(scene) -> MeshResult:
     t0 = time.perf_counter()
     layers = thickness_layers(mesh, faces)
     bisections = 0
-    while layers["p5"] < scene.mesh.min_layers and bisections < 6:
+    while layers["median"] < scene.mesh.min_layers and bisections < 6:
         mesh = uniform_refine(mesh)
         bisections += 1
         layers = thickness_layers(mesh, faces)

@@ -44,6 +44,14 @@ class StageCache:
 CACHE = StageCache()
 
 
+# potential stages: (summary name, function name in workbench.potentials)
+POTENTIAL_STAGES = {
+    "angular_potential": ("theta", "angular_potential"),
+    "axial_potential": ("z", "axial_potential"),
+    "meridional_potential": ("phi", "meridional_potential"),
+}
+
+
 @dataclass
 class Results:
     """What a scene computed; stages it did not need stay None."""
@@ -51,8 +59,12 @@ class Results:
     scene: object
     mesh: object = None
     thickness_potential: object = None
+    potentials: dict = field(default_factory=dict)  # summary name -> LaplaceSolution (incl. "thickness")
     frames: object = None
     middle_surface: object = None
+    basis: object = None
+    deformations: object = None
+    slit_jump: dict | None = None
     timings: dict = field(default_factory=dict)
     cached: dict = field(default_factory=dict)
 
@@ -69,29 +81,60 @@ class Results:
             out["ndof"] = tp.ndof
             out["capacitance"] = tp.capacitance
             out["residual"] = tp.residual
-            out["potentials"] = {"thickness": tp.summary()}
+        if self.potentials:
+            out["potentials"] = {name: sol.summary() for name, sol in self.potentials.items()}
+            if self.slit_jump is not None and "theta" in out["potentials"]:
+                out["potentials"]["theta"]["jump"] = self.slit_jump
         if self.frames is not None:
             out["frames"] = self.frames.summary()
             out["degenerate_fraction"] = self.frames.degeneracy["fraction"]
         if self.middle_surface is not None:
             out.update(self.middle_surface.summary())
+        if self.basis is not None:
+            out["basis"] = self.basis.summary()
+        if self.deformations is not None:
+            out["deformations"] = self.deformations.summary()
         return out
+
+
+def _slit_points(scene, count: int = 24):
+    """Points on the slit face (y = 0, x > 0) on the nominal middle surface, away from the poles."""
+    import numpy as np
+    g = scene.geometry
+    if g.kind == "annulus":
+        r = 0.5 * (g.ri + g.re)
+        return np.array([[r, 0.0]]), g.h / 50
+    z_minus, z_plus = g.pole_z
+    zs = np.linspace(0.9 * z_minus, 0.9 * z_plus, count)
+    if g.kind == "bean":
+        semi_z = np.where(zs > 0, g.anterior, g.posterior)
+        x = g.dorsal * np.sqrt(1 - (zs / semi_z) ** 2)
+    else:
+        x = g.b * np.sqrt(1 - (zs / g.a) ** 2)
+    return np.stack([x, np.zeros_like(zs), zs], axis=1), g.h / 50
 
 
 def run_scene(scene, cache: StageCache | None = None) -> Results:
     """Compute ``scene.needs`` (closed under dependencies) through the stage cache."""
     from . import frames as frames_stage
+    from . import potentials as potentials_stage
     from .geometry import mesh_scene
-    from .midsurface import middle_surface
-    from .potentials import thickness_potential
 
     cache = CACHE if cache is None else cache
-    needs = closure(scene.needs)
+    needs = closure(scene.needs, scene.geometry)
     res = Results(scene=scene)
     t_start = time.perf_counter()
     if not needs:
         res.timings["total"] = 0.0
         return res
+
+    def stage(name, key, compute, timing_keys):
+        value, hit = cache.get(name, key, compute)
+        res.cached[name] = hit
+        if not hit:
+            for k in timing_keys:
+                res.timings[k] = res.timings.get(k, 0.0) + value.timings[k]
+        return value
 
     mesh_key = (scene.geometry, scene.mesh, scene.order)
     res.mesh, res.cached["mesh"] = cache.get("mesh", mesh_key, lambda: mesh_scene(scene))
@@ -100,28 +143,38 @@ def run_scene(scene, cache: StageCache | None = None) -> Results:
 
     pot_key = mesh_key + (scene.solver,)
     if "thickness_potential" in needs:
-        res.thickness_potential, hit = cache.get(
-            "thickness_potential", pot_key, lambda: thickness_potential(res.mesh, scene))
-        res.cached["thickness_potential"] = hit
-        if not hit:
-            t = res.thickness_potential.timings
-            res.timings["assemble"] = t["assemble"]
-            res.timings["solve"] = t["solve"]
-            res.timings["capacitance"] = t["capacitance"]
+        res.thickness_potential = stage(
+            "thickness_potential", pot_key, lambda: potentials_stage.thickness_potential(res.mesh, scene),
+            ("assemble", "solve", "capacitance"))
+        res.potentials["thickness"] = res.thickness_potential
+    for name, (short, function) in POTENTIAL_STAGES.items():
+        if name in needs:
+            solve = getattr(potentials_stage, function)
+            res.potentials[short] = stage(name, pot_key, lambda solve=solve: solve(res.mesh, scene),
+                                          ("assemble", "solve"))
+    if "angular_potential" in needs:
+        points, offset = _slit_points(scene)
+        res.slit_jump = potentials_stage.slit_jump(res.potentials["theta"], res.mesh.mesh, points, offset)
+    if "face_potentials" in needs:
+        pair, hit = cache.get("face_potentials", pot_key,
+                              lambda: potentials_stage.face_potentials(res.mesh, scene))
+        res.cached["face_potentials"] = hit
+        res.potentials.update(pair)
     frame_key = pot_key + (scene.frames,)
     if "frames" in needs:
-        res.frames, hit = cache.get(
-            "frames", frame_key,
-            lambda: frames_stage.frames(res.thickness_potential, res.mesh, scene))
-        res.cached["frames"] = hit
-        if not hit:
-            res.timings["frames"] = res.frames.timings["frames"]
+        res.frames = stage("frames", frame_key,
+                           lambda: frames_stage.frames(res.thickness_potential, res.mesh, scene), ("frames",))
     if "middle_surface" in needs:
-        res.middle_surface, hit = cache.get(
+        from .midsurface import middle_surface
+        res.middle_surface = stage(
             "middle_surface", frame_key + (scene.viz.subdivision,),
-            lambda: middle_surface(res.thickness_potential, res.frames, res.mesh, scene))
-        res.cached["middle_surface"] = hit
-        if not hit:
-            res.timings["middle_surface"] = res.middle_surface.timings["middle_surface"]
+            lambda: middle_surface(res.thickness_potential, res.frames, res.mesh, scene), ("middle_surface",))
+    if "basis" in needs:
+        from .basis import full_basis
+        names = ("theta", "z") if "angular_potential" in needs else ("V1", "V2")
+        coordinates = {n: res.potentials[n] for n in names}
+        coordinates["thickness"] = res.thickness_potential
+        res.basis = stage("basis", pot_key + ("basis",),
+                          lambda: full_basis(coordinates, res.mesh, scene), ("basis",))
     res.timings["total"] = time.perf_counter() - t_start
     return res

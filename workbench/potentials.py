@@ -7,6 +7,7 @@ is V3 of Eq. 19.
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -14,9 +15,20 @@ from .errors import SolverError
 from .geometry import THICKNESS_FACES
 
 
+def rx(name: str) -> str:
+    """NGSolve reads region names as regular expressions: 'pole+' must be escaped."""
+    return re.escape(name)
+
+
+def _by_region(values: dict) -> dict:
+    return {rx(k): v for k, v in values.items()}
+
+
 @dataclass
 class LaplaceSolution:
-    """A solved potential: the GridFunction and what the solve cost."""
+    """A solved potential: V = lifting + gf, with ``gf`` in continuous H1 and ``lifting`` an optional
+    per-material GridFunction (discontinuous across material interfaces, e.g. the 2 pi jump of the
+    angle across the slit). ``value`` and ``gradient`` are the whole potential."""
 
     gf: object
     ndof: int
@@ -24,6 +36,22 @@ class LaplaceSolution:
     timings: dict = field(default_factory=dict)
     residual: float = 0.0
     iterations: int = 0
+    lifting: dict | None = None
+    mesh: object = None
+
+    @property
+    def value(self):
+        if not self.lifting:
+            return self.gf
+        return self.mesh.MaterialCF(_by_region(self.lifting), default=0) + self.gf
+
+    @property
+    def gradient(self):
+        from ngsolve import grad
+        if not self.lifting:
+            return grad(self.gf)
+        lifted = _by_region({k: grad(g) for k, g in self.lifting.items()})
+        return self.mesh.MaterialCF(lifted, default=(0,) * self.mesh.dim) + grad(self.gf)
 
     def summary(self) -> dict:
         return {"ndof": self.ndof, "method": self.method, "residual": self.residual,
@@ -38,32 +66,53 @@ def choose_method(spec, ndof: int) -> str:
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
 
 
-def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec) -> LaplaceSolution:
+def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict | None = None,
+                  zero_mean_on: str | None = None) -> LaplaceSolution:
     """-div grad V = 0 with V = value on each named face of ``dirichlet``, natural elsewhere.
+
+    ``lifting`` maps material names to CoefficientFunctions g: V = G_h + w, G_h the interpolant of
+    g on each material separately (so G_h may jump across material interfaces), w continuous and
+    solving a(w, v) = -a(G_h, v). Without Dirichlet faces V is fixed up to a constant: one vertex
+    dof of w is pinned, then w is shifted to zero mean on the face ``zero_mean_on``.
 
     Static condensation eliminates the element-interior dofs; the condensed system is solved
     directly or by CG + BDDC. The reported residual is ||r|| / ||r0|| of the condensed system on
     the free dofs (r0: the residual of the Dirichlet lifting)."""
-    from ngsolve import (BND, BilinearForm, GridFunction, H1, LinearForm, Preconditioner,
-                         Projector, TaskManager, dx, grad)
+    from ngsolve import (BND, BilinearForm, BitArray, CF, GridFunction, H1, Integrate, LinearForm,
+                         Preconditioner, Projector, TaskManager, ds, dx, grad)
     from ngsolve.krylovspace import CGSolver
 
     timings = {}
     t0 = time.perf_counter()
-    fes = H1(mesh, order=order, dirichlet="|".join(dirichlet))
+    fes = H1(mesh, order=order, dirichlet="|".join(rx(k) for k in dirichlet))
     u, v = fes.TnT()
     a = BilinearForm(grad(u) * grad(v) * dx, condense=True)
     method = choose_method(solver_spec, fes.ndof)
     pre = Preconditioner(a, "bddc") if method == "cg+bddc" else None
     gf = GridFunction(fes)
+    lifted = {}
     with TaskManager():
-        gf.Set(mesh.BoundaryCF(dict(dirichlet), default=0), BND)
+        f = LinearForm(fes)
+        if lifting:
+            for name, g in lifting.items():
+                region = mesh.Materials(rx(name))
+                space = H1(mesh, order=order, definedon=region)
+                lifted[name] = GridFunction(space, name=f"lifting_{name}")
+                lifted[name].Set(g)
+                f += -grad(lifted[name]) * grad(v) * dx(definedon=region)
+        if dirichlet:
+            boundary_values = mesh.BoundaryCF(_by_region(dirichlet), default=0)
+            if lifting:  # w = value - G_h on the Dirichlet faces
+                boundary_values = boundary_values - mesh.MaterialCF(_by_region(lifted), default=0)
+            gf.Set(boundary_values, BND)
         a.Assemble()
-        f = LinearForm(fes).Assemble()  # zero source: c = 1, no charge (Eq. 19)
+        f.Assemble()
         timings["assemble"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        free = fes.FreeDofs(coupling=True)
+        free = BitArray(fes.FreeDofs(coupling=True))
+        if not dirichlet:
+            free[0] = False  # pin one vertex dof: the pure Neumann problem has constants in its kernel
         proj = Projector(free, True)
         r = f.vec.CreateVector()
         r.data = f.vec - a.mat * gf.vec
@@ -76,7 +125,8 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec) -> LaplaceSolu
             inverse = a.mat.Inverse(free, inverse="sparsecholesky")
             du.data = inverse * r
         else:
-            inverse = CGSolver(a.mat, pre.mat, tol=solver_spec.tol, maxiter=solver_spec.maxsteps)
+            # the projection keeps a pinned dof (pure Neumann) out of the iteration
+            inverse = CGSolver(a.mat, proj @ pre.mat @ proj, tol=solver_spec.tol, maxiter=solver_spec.maxsteps)
             du.data = inverse * r0
             iterations = inverse.iterations
             if iterations >= solver_spec.maxsteps:
@@ -91,11 +141,23 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec) -> LaplaceSolu
         gf.vec.data += du
         gf.vec.data += a.harmonic_extension * gf.vec
         gf.vec.data += a.inner_solve * r
+        if not dirichlet and zero_mean_on is not None:
+            face = mesh.Boundaries(rx(zero_mean_on))
+            mean = Integrate(gf * ds(definedon=face), mesh) / Integrate(CF(1) * ds(definedon=face), mesh)
+            gf.vec.data -= mean * _ones(fes)
         timings["solve"] = time.perf_counter() - t0
     if not math.isfinite(residual):
         raise SolverError(f"{method} solve produced a non-finite residual ({residual})")
-    return LaplaceSolution(gf=gf, ndof=fes.ndof, method=method, timings=timings,
-                           residual=residual, iterations=iterations)
+    return LaplaceSolution(gf=gf, ndof=fes.ndof, method=method, timings=timings, residual=residual,
+                           iterations=iterations, lifting=lifted or None, mesh=mesh)
+
+
+def _ones(fes):
+    """The coefficient vector of the constant 1 in an H1 space (1 on vertex dofs, 0 above)."""
+    from ngsolve import CF, GridFunction
+    one = GridFunction(fes)
+    one.Set(CF(1.0))
+    return one.vec
 
 
 @dataclass
@@ -122,3 +184,65 @@ def thickness_potential(mesh_result, scene) -> ThicknessPotential:
         energy = Integrate(grad(sol.gf) * grad(sol.gf), mesh_result.mesh, order=2 * scene.order)
     sol.timings["capacitance"] = time.perf_counter() - t0
     return ThicknessPotential(**vars(sol), capacitance=energy / h ** 2)
+
+
+def angle_lifting(materials) -> dict:
+    """theta = atan2(|y|, x) in [0, pi] on the materials above the slit plane and 2 pi - atan2(|y|, x)
+    in [pi, 2 pi] below: it jumps by 2 pi across the slit (y = 0, x > 0), is continuous across the
+    seam (y = 0, x < 0) and harmonic. |y| keeps rounding (y = -1e-17 on the plane) from flipping
+    the branch."""
+    from ngsolve import IfPos, atan2, x, y
+    from math import pi
+    angle = atan2(IfPos(y, y, -y), x)
+    return {m: (angle if m.startswith("upper") else 2 * pi - angle) for m in materials}
+
+
+def angular_potential(mesh_result, scene) -> LaplaceSolution:
+    """V_theta (Eq. 27): harmonic, [V_theta] = 2 pi across the slit with continuous flux, natural on
+    every face, zero mean on the slit from above. Lifting + continuous correction: for a surface of
+    revolution about z the correction vanishes and V_theta = theta exactly."""
+    mesh = mesh_result.mesh
+    materials = sorted(set(mesh.GetMaterials()))
+    return solve_laplace(mesh, scene.order, {}, scene.solver, lifting=angle_lifting(materials),
+                         zero_mean_on="slit")
+
+
+def axial_potential(mesh_result, scene) -> LaplaceSolution:
+    """V_z (Eq. 28): V_z = z of the face on the polar faces pole- and pole+, natural elsewhere."""
+    z_minus, z_plus = scene.geometry.pole_z
+    return solve_laplace(mesh_result.mesh, scene.order, {"pole-": z_minus, "pole+": z_plus}, scene.solver)
+
+
+def meridional_potential(mesh_result, scene) -> LaplaceSolution:
+    """V_phi (Eq. 28): 0 on the anterior polar face pole+, pi on the posterior one, natural elsewhere."""
+    return solve_laplace(mesh_result.mesh, scene.order, {"pole+": 0.0, "pole-": math.pi}, scene.solver)
+
+
+def face_potentials(mesh_result, scene) -> dict:
+    """V1, V2 (Eqs. 25-26): -1 on the first face of each pair, +1 on the second, natural elsewhere."""
+    from .geometry import FACE_PAIRS
+    return {name: solve_laplace(mesh_result.mesh, scene.order, {minus: -1.0, plus: 1.0}, scene.solver)
+            for name, (minus, plus) in FACE_PAIRS[scene.kind].items()}
+
+
+def slit_jump(solution, mesh, points_on_slit, offset: float) -> dict:
+    """[V] across the slit at points (x > 0, y = 0, z), from samples a distance ``offset`` off each
+    side (point location right next to an interface may return the element on the other side, so
+    ``offset`` must be a visible fraction of the element size). One Taylor step brings each side
+    back to the face: V(0-) - V(0+) = V(-d) - V(+d) + d (dV/dy(-d) + dV/dy(+d)) + O(d^2).
+    ``flux_jump_max`` is max |dV/dy(0-) - dV/dy(0+)| from the same samples (O(d) accurate)."""
+    import numpy as np
+    from .sampling import evaluate_at
+    from ngsolve import CF
+
+    p = np.asarray(points_on_slit, dtype=float)
+    up, down = p.copy(), p.copy()
+    up[:, 1] += offset
+    down[:, 1] -= offset
+    field = CF((solution.value, solution.gradient[1]))
+    above, below = evaluate_at(mesh, field, up), evaluate_at(mesh, field, down)
+    ok = np.isfinite(above).all(axis=1) & np.isfinite(below).all(axis=1)
+    jump = below[ok, 0] - above[ok, 0] + offset * (below[ok, 1] + above[ok, 1])
+    flux = below[ok, 1] - above[ok, 1]
+    return {"min": float(jump.min()), "max": float(jump.max()), "offset": offset,
+            "flux_jump_max": float(np.abs(flux).max()), "points": int(ok.sum())}

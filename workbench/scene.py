@@ -243,8 +243,8 @@ class MeshSpec:
     """Mesh-size controls.
 
     Netgen's ``maxh`` does not control the size through the thickness (maxh = h still gives about
-    one element across); ``min_layers`` does: the mesh is bisected (``Refine``) until at least 95 %
-    of the inner-surface vertices are ``min_layers`` mesh edges away from the outer surface.
+    one element across); ``min_layers`` does: the mesh is refined uniformly until the median
+    inner-surface vertex is ``min_layers`` mesh edges away from the outer surface.
     ``curvature_safety`` is Netgen's curvaturesafety (smaller = coarser along curved surfaces).
     ``refinements`` extra uniform bisections are applied on top (for h-studies)."""
 
@@ -320,12 +320,30 @@ class VizSpec:
             raise SceneError(f"viz.subdivision = {self.subdivision!r}: must be between 0 and 6")
 
 
-# stage names a scene may ask for, with what each needs first
+# stage names a scene may ask for, with what each needs first ("basis" also needs the tangential
+# potentials of its geometry: see Scene.validate)
 STAGES = {
     "thickness_potential": (),
+    "angular_potential": (),
+    "axial_potential": (),
+    "meridional_potential": (),
+    "face_potentials": (),
     "frames": ("thickness_potential",),
     "middle_surface": ("thickness_potential", "frames"),
+    "basis": ("thickness_potential",),
+    "elementary_deformations": ("thickness_potential", "frames"),
 }
+FACE_PAIR_KINDS = ("patch", "slab")
+
+
+def basis_potentials(geometry) -> tuple[str, ...]:
+    """The tangential potentials (xi1, xi2) of the full basis (Eqs. 30-31): (V_theta, V_z) on slit
+    shells with open poles, (V1, V2) on face-pair geometries."""
+    if geometry.kind in FACE_PAIR_KINDS:
+        return ("face_potentials",)
+    if getattr(geometry, "slit", False) and getattr(geometry, "pole_cut", 1.0) < 1.0 and geometry.kind != "annulus":
+        return ("angular_potential", "axial_potential")
+    return ()
 
 
 @dataclass(frozen=True)
@@ -362,6 +380,21 @@ class Scene:
         for stage in self.needs:
             if stage not in STAGES:
                 raise SceneError(f"needs: unknown stage {stage!r}; known: {', '.join(STAGES)}")
+        g = self.geometry
+        requires = {
+            "angular_potential": (getattr(g, "slit", False), "a slit (geometry.slit = true)"),
+            "axial_potential": (getattr(g, "pole_cut", 1.0) < 1.0, "polar faces (geometry.pole_cut < 1)"),
+            "meridional_potential": (getattr(g, "pole_cut", 1.0) < 1.0, "polar faces (geometry.pole_cut < 1)"),
+            "face_potentials": (g.kind in FACE_PAIR_KINDS, f"face pairs (kind in {FACE_PAIR_KINDS})"),
+            "basis": (bool(basis_potentials(g)), "two tangential potentials (a slit shell with open "
+                                                 "poles, or a face-pair geometry)"),
+            "frames": (g.kind != "annulus", "a 3D geometry"),
+            "elementary_deformations": (g.kind in ("ellipsoid", "bean"), "an ellipsoid or bean shell"),
+        }
+        for stage in self.needs:
+            if stage in requires and not requires[stage][0]:
+                raise SceneError(f"needs: {stage!r} requires {requires[stage][1]}; "
+                                 f"{self.kind} geometry {g} has none")
         for name, value in self.amplitudes:
             if not math.isfinite(value):
                 raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")
@@ -378,14 +411,17 @@ class Scene:
         return out
 
 
-def closure(needs) -> tuple[str, ...]:
+def closure(needs, geometry=None) -> tuple[str, ...]:
     """``needs`` plus every stage they depend on, in pipeline order."""
     wanted: set[str] = set()
 
     def add(stage):
         if stage not in wanted:
             wanted.add(stage)
-            for dep in STAGES[stage]:
+            deps = STAGES[stage]
+            if stage == "basis" and geometry is not None:
+                deps = deps + basis_potentials(geometry)
+            for dep in deps:
                 add(dep)
 
     for stage in needs:
@@ -467,7 +503,7 @@ def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
     scene = Scene(
         geometry=geometry,
         order=order,
-        needs=closure(needs) if all(s in STAGES for s in needs) else tuple(needs),
+        needs=closure(needs, geometry) if all(s in STAGES for s in needs) else tuple(needs),
         name=scene_name,
         mesh=_build(MeshSpec, "mesh", data.get("mesh", {})),
         solver=_build(SolverSpec, "solver", data.get("solver", {})),
