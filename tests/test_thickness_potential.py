@@ -135,3 +135,4 @@ def test_auto_solver_switches_by_size():
     assert choose_method(spec, 999) == "direct"
     assert choose_method(spec, 1001) == "cg+bddc"
     assert choose_method(SolverSpec(method="direct"), 10 ** 7) == "direct"
+    assert choose_method(spec, 10 ** 6, order=1) == "direct"  # P1: BDDC coarse problem = whole system

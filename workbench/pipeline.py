@@ -176,5 +176,17 @@ def run_scene(scene, cache: StageCache | None = None) -> Results:
         coordinates["thickness"] = res.thickness_potential
         res.basis = stage("basis", pot_key + ("basis",),
                           lambda: full_basis(coordinates, res.mesh, scene), ("basis",))
+    if "elementary_deformations" in needs:
+        from .deformations import compare_with_analytic, elementary_deformations
+        res.deformations = stage(
+            "elementary_deformations", frame_key + ("deformations",),
+            lambda: elementary_deformations(res.thickness_potential, res.frames, res.mesh, scene),
+            ("deformations",))
+        g = scene.geometry
+        if g.kind == "ellipsoid" and g.b == g.c:  # the analytic maps need a shell of revolution
+            t0 = time.perf_counter()
+            res.deformations.comparison = compare_with_analytic(
+                res.deformations, res.mesh.mesh, g, {k: [v] for k, v in res.deformations.amplitudes.items()})
+            res.timings["comparison"] = time.perf_counter() - t0
     res.timings["total"] = time.perf_counter() - t_start
     return res

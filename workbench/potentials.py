@@ -58,11 +58,15 @@ class LaplaceSolution:
                 "iterations": self.iterations, "time_s": sum(self.timings.values())}
 
 
-def choose_method(spec, ndof: int) -> str:
+def choose_method(spec, ndof: int, order: int = 2) -> str:
     """``auto``: sparse Cholesky on the condensed system below ``spec.auto_threshold`` dofs
-    (its factor fits easily and it wins there), CG + BDDC above (less memory, faster at scale)."""
+    (its factor fits easily and it wins there), CG + BDDC above (less memory, faster at scale).
+    Order 1 always goes direct: every dof is then a wirebasket dof and BDDC's coarse problem is
+    the whole system (measured: 50 s to set up at 3.5e5 P1 dofs, against ~3 s direct)."""
     if spec.method != "auto":
         return spec.method
+    if order == 1:
+        return "direct"
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
 
 
@@ -87,7 +91,7 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict 
     fes = H1(mesh, order=order, dirichlet="|".join(rx(k) for k in dirichlet))
     u, v = fes.TnT()
     a = BilinearForm(grad(u) * grad(v) * dx, condense=True)
-    method = choose_method(solver_spec, fes.ndof)
+    method = choose_method(solver_spec, fes.ndof, order)
     pre = Preconditioner(a, "bddc") if method == "cg+bddc" else None
     gf = GridFunction(fes)
     lifted = {}

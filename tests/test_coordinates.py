@@ -1,0 +1,151 @@
+"""Tangential potentials, slit jump, face pairs, full bases, analytic ellipsoid, bean (issue: coordinates)."""
+import math
+import re
+
+import numpy as np
+import pytest
+
+from conftest import rate
+from workbench import scene_from_dict
+from workbench.geometry import mesh_scene
+from workbench.pipeline import StageCache, run_scene
+from workbench.potentials import angle_lifting, angular_potential, thickness_potential
+
+# a small thick ellipsoid of revolution with polar openings: theta = atan2(y, x) is its exact V_theta
+SMALL_SLIT = {"kind": "ellipsoid", "geometry": {"a": 2.0, "b": 1.0, "c": 1.0, "h": 0.5, "slit": True,
+                                                 "pole_cut": 0.7}, "mesh": {"maxh": 0.25, "min_layers": 1}}
+
+
+def exact_angle(mesh):
+    from ngsolve import CF, x, y
+    lifting = angle_lifting(sorted(set(mesh.GetMaterials())))
+    value = mesh.MaterialCF({re.escape(k): v for k, v in lifting.items()})
+    grad = CF((-y, x, 0)) / (x * x + y * y) if mesh.dim == 3 else CF((-y, x)) / (x * x + y * y)
+    return value, grad
+
+
+def errors(sol, mesh, order, exact):
+    from ngsolve import InnerProduct, Integrate
+    value, grad = exact
+    e, eg = sol.value - value, sol.gradient - grad
+    return (math.sqrt(Integrate(e * e, mesh, order=2 * order + 4)),
+            math.sqrt(Integrate(InnerProduct(eg, eg), mesh, order=2 * order + 4)))
+
+
+# (order, coarse level, fine level); measured L2/H1 rates: p=1 (2->3) 1.80/0.95, p=2 (0->1) 2.49/1.69,
+# (1->2) 2.92/1.85
+@pytest.mark.parametrize("order, levels, slack", [(1, (2, 3), 0.3), (2, (1, 2), 0.3)])
+def test_angle_converges_to_theta_on_ellipsoid_of_revolution(order, levels, slack):
+    errs = []
+    for level in levels:
+        data = dict(SMALL_SLIT, order=order)
+        data["mesh"] = dict(SMALL_SLIT["mesh"], refinements=level)
+        scene = scene_from_dict(data)
+        mr = mesh_scene(scene)
+        errs.append(errors(angular_potential(mr, scene), mr.mesh, order, exact_angle(mr.mesh)))
+    assert rate(errs[0][0], errs[1][0]) >= order + 1 - slack
+    assert rate(errs[0][1], errs[1][1]) >= order - slack
+
+
+def test_slit_jump_is_two_pi_with_continuous_flux():
+    scene = scene_from_dict(dict(SMALL_SLIT, order=3, needs=["angular_potential"]))
+    res = run_scene(scene, StageCache())
+    jump = res.slit_jump
+    # Taylor-corrected samples h/50 off the face: O(offset^2 |V''|) ~ 1e-4 * 1 -> 1e-5 slack
+    assert jump["points"] >= 20
+    assert abs(jump["min"] - 2 * math.pi) < 1e-4 and abs(jump["max"] - 2 * math.pi) < 1e-4
+    # dV/dy on both sides: the exact flux x/rho^2 is continuous; O(offset) sampling + FE error
+    assert jump["flux_jump_max"] < 1e-2
+    summary = res.summary()
+    assert summary["potentials"]["theta"]["jump"]["min"] == jump["min"]
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_annulus_electric_coordinates(order):
+    """Appendix: theta_h -> theta and r_h -> ri + (re - ri) ln(r/ri)/ln(re/ri) at optimal rates."""
+    from ngsolve import Integrate, log, sqrt, x, y
+    errs = []
+    for maxh in (0.05, 0.025):
+        scene = scene_from_dict({"kind": "annulus", "order": order, "geometry": {"maxh": maxh},
+                                 "mesh": {"min_layers": 1}})
+        mr = mesh_scene(scene)
+        mesh = mr.mesh
+        theta_err = errors(angular_potential(mr, scene), mesh, order, exact_angle(mesh))
+        g = scene.geometry
+        r_h = thickness_potential(mr, scene).gf + (g.ri + g.re) / 2  # V3 = r_h - (ri + re)/2
+        r_exact = g.ri + (g.re - g.ri) * log(sqrt(x * x + y * y) / g.ri) / math.log(g.re / g.ri)
+        errs.append((theta_err[0], math.sqrt(Integrate((r_h - r_exact) ** 2, mesh, order=2 * order + 4))))
+    # maxh halves (the mesh is regenerated, so the ratio is ~2, not exactly): 0.3 slack plus 0.2
+    assert rate(errs[0][0], errs[1][0]) >= order + 1 - 0.5
+    assert rate(errs[0][1], errs[1][1]) >= order + 1 - 0.5
+    assert errs[1][0] < 1e-6 * (order == 2) + 1e-8 * (order == 3) + 1e-7
+
+
+def test_face_pair_potentials_linear_on_box():
+    """On the slab x- .. x+ (Lx) the face-pair potential is exactly 2x/Lx, on y- .. y+ 2y/Ly."""
+    from ngsolve import CF, Integrate, x, y
+    scene = scene_from_dict({"kind": "slab", "order": 2, "needs": ["face_potentials"],
+                             "geometry": {"Lx": 100.0, "Ly": 60.0, "h": 15.0}, "mesh": {"maxh": 25.0}})
+    res = run_scene(scene, StageCache())
+    mesh = res.mesh.mesh
+    volume = Integrate(CF(1), mesh)
+    for name, exact in (("V1", 2 * x / 100.0), ("V2", 2 * y / 60.0)):
+        err = math.sqrt(Integrate((res.potentials[name].value - exact) ** 2, mesh) / volume)
+        assert err < 1e-10  # in the FE space: rounding only
+
+
+def test_full_basis_duality_on_patch_and_slit_shell():
+    for data in ({"kind": "patch", "order": 2, "needs": ["basis"], "mesh": {"min_layers": 1}},
+                 dict(SMALL_SLIT, order=2, needs=["basis"])):
+        res = run_scene(scene_from_dict(data), StageCache())
+        diag = res.basis.diagnostics
+        assert diag["duality_error"] < 1e-10  # Eq. 31 is exact algebra on the evaluated gradients
+        assert diag["min_J"] > 0  # (g^1, g^2, g^3) right-handed everywhere
+        assert diag["nonfinite_points"] == 0
+        summary = res.summary()["basis"]
+        assert {"duality_error", "min_J"} <= set(summary)
+    # on a shell of revolution grad V_theta (horizontal) and grad V_z (meridional) are orthogonal;
+    # discretely only up to the FE error of V_z, worst at the polar openings (measured max 7.8 deg)
+    assert diag["non_orthogonality_deg"]["12"]["mean"] < 1.0
+
+
+def test_analytic_ellipsoid_F_against_finite_differences():
+    from workbench.analytic import EllipsoidCoordinates
+    coords = EllipsoidCoordinates(250.0, 75.0)
+    rng = np.random.default_rng(3)
+    theta, z, zeta = rng.uniform(0.2, 6.0, 30), rng.uniform(-200, 200, 30), rng.uniform(-7, 7, 30)
+    p = coords.position(theta, z, zeta)
+    back = coords.coordinates(p)
+    assert np.allclose(np.stack(back), np.stack([theta, z, zeta]), atol=1e-9)
+    for name, alpha in (("elongation", 0.05), ("bending", 0.02)):
+        _, f = getattr(coords, name)(theta, z, zeta, alpha)
+        step = 1e-4  # central differences in physical space: error ~ step^2 |x'''| ~ 1e-8
+        f_fd = np.zeros_like(f)
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = step
+            plus, _ = getattr(coords, name)(*coords.coordinates(p + d), alpha)
+            minus, _ = getattr(coords, name)(*coords.coordinates(p - d), alpha)
+            f_fd[:, :, k] = (plus - minus) / (2 * step)
+        assert np.abs(f_fd - f).max() < 1e-6
+
+
+def test_bean_meshes_fast_and_volume_converges():
+    import time
+    from ngsolve import CF, Integrate
+    scene = scene_from_dict({"kind": "bean", "order": 3, "mesh": {"min_layers": 1}})
+    t0 = time.perf_counter()
+    mr = mesh_scene(scene)
+    assert time.perf_counter() - t0 < 60
+    g = scene.geometry
+    # four quarter-ellipsoid pieces: V = sum pi/3 (A +- h/2)(X +- h/2)(L +- h/2) differences
+    def body(d):
+        return sum(math.pi / 3 * (za + d) * (xa + d) * (g.lateral + d)
+                   for za in (g.anterior, g.posterior) for xa in (g.dorsal, g.ventral))
+    exact = body(g.h / 2) - body(-g.h / 2)
+    errs = []
+    for order in (1, 2, 3):
+        mr.mesh.Curve(order)
+        errs.append(abs(Integrate(CF(1), mr.mesh) / exact - 1))
+    assert errs[2] < errs[0] / 10 and errs[2] < 1e-4  # measured 2e-3, 2e-5, 2e-6
+    assert g.length == 500.0 and g.dorsal + g.ventral == 175.0 and 2 * g.lateral == 165.0
