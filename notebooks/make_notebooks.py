@@ -89,6 +89,115 @@ print(label.value)"""),
 ]
 
 
+COORDINATES = [
+    new_markdown_cell("""# 02 · Electric coordinates: V_theta, V_z, V1, V2, V3 (Figs. 4, 6, 8)
+
+The slit ellipsoid (a slit face at theta = 0 across the thickness, polar openings) carries the angular
+potential V_theta, which jumps by 2 pi across the slit (Eq. 27), and the axial potential V_z (Eq. 28).
+The six-face patch carries the face-pair potentials V1, V2 (Eqs. 25-26). The bean embryo of
+Sect. 5.2 gets the same three potentials: on it V_theta is *not* the polar angle."""),
+    new_code_cell("""import os, tempfile
+from pathlib import Path
+from IPython.display import Image, display
+from workbench import load_scene
+from workbench.pipeline import run_scene
+from workbench.cli import table
+from workbench import viz
+
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+small = ["order=2", "mesh.min_layers=1"] if SMALL else []
+out = Path(tempfile.mkdtemp())
+
+def show(scene_file, fields):
+    scene = load_scene(Path("..") / "geometries" / scene_file, small)
+    results = run_scene(scene)
+    print(table(results.summary()))
+    grid = viz.result_grid(results)
+    for name in fields:
+        viz.render_isolines(grid, name, path=out / f"{scene.name}_{name}.png", title=f"{scene.name}: {name}")
+        display(Image(filename=str(out / f"{scene.name}_{name}.png")))
+    return results"""),
+    new_code_cell("""ellipsoid = show("ellipsoid_slit.toml", ["Vtheta", "Vz", "V3"])
+ellipsoid.slit_jump"""),
+    new_code_cell("""patch = show("patch.toml", ["V1", "V2", "V3"])"""),
+    new_markdown_cell("""## The bean
+Its V_theta differs from atan2(y, x): the lifting plus the harmonic correction makes the isolines
+follow the flatter dorsal and rounder ventral sides."""),
+    new_code_cell("""bean = show("bean.toml", ["Vtheta", "Vz"])
+bean.basis.diagnostics"""),
+]
+
+DEFORMATIONS = [
+    new_markdown_cell("""# 03 · Elementary deformations (Sect. 2 and 3.1, Fig. 2)
+
+Electric elongation F = I + a_el V2 (x) V2 and bending F = I + a_ben V3 V1 (x) V1 (Eqs. 24-25), turned
+into displacements by least squares. Both are linear in the amplitude, so the sliders below scale
+precomputed unit solutions: no potential and no displacement is re-solved while you drag."""),
+    new_code_cell("""import os, tempfile
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from pathlib import Path
+from IPython.display import Image, display
+import ipywidgets as widgets
+from workbench import load_scene
+from workbench.pipeline import run_scene, CACHE
+from workbench.analytic import EllipsoidCoordinates
+from workbench.sampling import evaluate_mapped
+from workbench import viz
+
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+scene = load_scene(Path("..") / "geometries" / "ellipsoid.toml",
+                   ["order=2" if SMALL else "order=3", "needs=['elementary_deformations']"])
+results = run_scene(scene)
+d = results.deformations
+results.summary()["deformations"]"""),
+    new_code_cell("""# unit displacements on the drawing grid, evaluated once
+from workbench.sampling import subdivided_tets
+import pyvista as pv
+xyz, tets, mapped = subdivided_tets(results.mesh.mesh, 1)
+base = pv.UnstructuredGrid({pv.CellType.TETRA: tets}, xyz).extract_surface(algorithm="dataset_surface")
+unit = {name: evaluate_mapped(u, mapped) for name, u in d.displacements.items()}
+ids = base.point_data["vtkOriginalPointIds"]
+coords = EllipsoidCoordinates(scene.geometry.a, scene.geometry.b)
+out = Path(tempfile.mkdtemp())
+computed_before = dict(CACHE.computed)
+
+def cross_section(a_el, a_ben, path):
+    # Fig. 2: the y = 0 section, undeformed / electric / analytic
+    pts = xyz[np.abs(xyz[:, 1]) < 1e-9]
+    moved = pts + a_el * unit["elongation"][np.abs(xyz[:, 1]) < 1e-9] \
+        + a_ben * unit["bending"][np.abs(xyz[:, 1]) < 1e-9]
+    th, z, ze = coords.coordinates(pts)
+    analytic, _ = coords.elongation(th, z, ze, a_el)
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    ax.plot(pts[:, 2], pts[:, 0], ",", color="grey", label="undeformed")
+    ax.plot(moved[:, 2], moved[:, 0], ",", color="tab:blue", label="electric")
+    ax.plot(analytic[:, 2], analytic[:, 0], ",", color="tab:red", label="analytic elongation")
+    ax.set_xlabel("z [µm]"); ax.set_ylabel("x [µm]"); ax.set_aspect("equal"); ax.legend(markerscale=20)
+    fig.savefig(path, dpi=90, bbox_inches="tight"); plt.close(fig)
+
+picture = widgets.Image(format="png")
+a_el = widgets.FloatSlider(value=0.05, min=0.0, max=0.2, step=0.01, description="alpha_el")
+a_ben = widgets.FloatSlider(value=0.0, min=-0.05, max=0.05, step=0.005, description="alpha_ben")
+
+def redraw(change=None):
+    cross_section(a_el.value, a_ben.value, out / "section.png")
+    picture.value = (out / "section.png").read_bytes()
+
+for s in (a_el, a_ben):
+    s.observe(redraw, names="value")
+redraw()
+widgets.VBox([a_el, a_ben, picture])"""),
+    new_code_cell("""# dragging a slider re-solves nothing: the stage cache counts no new computation
+a_el.value = 0.1
+a_ben.value = 0.02
+assert dict(CACHE.computed) == computed_before, (CACHE.computed, computed_before)
+display(Image(data=picture.value))"""),
+]
+
+
 def write(name, cells):
     nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                             "language": "python"}})
@@ -97,3 +206,5 @@ def write(name, cells):
 
 if __name__ == "__main__":
     write("01_thickness_potential.ipynb", THICKNESS)
+    write("02_coordinates.ipynb", COORDINATES)
+    write("03_elementary_deformations.ipynb", DEFORMATIONS)

@@ -34,12 +34,21 @@ def to_pyvista(mesh, fields: dict, subdivision: int = 2):
     return grid
 
 
+POTENTIAL_FIELDS = {"thickness": "V3", "theta": "Vtheta", "z": "Vz", "phi": "Vphi", "V1": "V1", "V2": "V2"}
+
+
 def result_grid(results):
-    """The grid of a pipeline :class:`~workbench.pipeline.Results`: V3, n0, V1, V2 where computed."""
-    fields = {}
+    """The grid of a pipeline :class:`~workbench.pipeline.Results`: every solved potential (V3,
+    Vtheta, Vz, Vphi, face-pair V1/V2), and n0, V1, V2 of the frame where computed (the frame's
+    tangents are named t1, t2 when face-pair potentials V1, V2 exist)."""
+    fields = {POTENTIAL_FIELDS[name]: sol.value for name, sol in results.potentials.items()}
     if results.thickness_potential is not None:
         fields["V3"] = results.thickness_potential.gf
-    if results.frames is not None:
+    if results.frames is not None and "V1" in fields:
+        fields["n0"] = results.frames.normal
+        fields["t1"] = results.frames.tangent1
+        fields["t2"] = results.frames.tangent2
+    elif results.frames is not None:
         fields["n0"] = results.frames.normal
         fields["V1"] = results.frames.tangent1
         fields["V2"] = results.frames.tangent2
@@ -98,6 +107,28 @@ def render(grid, scalars: str | None = "V3", surface=None, vectors: str | None =
             plotter.add_mesh(sub.glyph(orient=vectors, scale=False, factor=size), color="black")
         plotter.add_text(f"middle surface V3 = 0, arrows: {vectors}", font_size=10, color="black")
         camera()
+    image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
+    plotter.close()
+    return image
+
+
+def render_isolines(grid, scalars: str, path=None, levels: int = 16, window_size=(1200, 500),
+                    title: str | None = None):
+    """The outer boundary of the grid coloured by ``scalars`` with ``levels`` isolines in black
+    (Figs. 4, 6, 8 of the paper). Returns the image array; writes ``path`` (PNG) if given."""
+    pv = _pyvista()
+    surface = grid.extract_surface(algorithm="dataset_surface")
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    plotter.set_background("white")
+    plotter.add_mesh(surface, scalars=scalars, cmap="viridis",
+                     scalar_bar_args={"title": scalars, "color": "black"})
+    lines = surface.contour(isosurfaces=levels, scalars=scalars)
+    if lines.n_points:
+        plotter.add_mesh(lines, color="black", line_width=2)
+    if title:
+        plotter.add_text(title, font_size=10, color="black")
+    plotter.view_vector((0.5, 1.0, 0.15), viewup=(1, 0, 0))
+    plotter.camera.zoom(1.4)
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
     return image
