@@ -149,3 +149,22 @@ def test_bean_meshes_fast_and_volume_converges():
         errs.append(abs(Integrate(CF(1), mr.mesh) / exact - 1))
     assert errs[2] < errs[0] / 10 and errs[2] < 1e-4  # measured 2e-3, 2e-5, 2e-6
     assert g.length == 500.0 and g.dorsal + g.ventral == 175.0 and 2 * g.lateral == 165.0
+
+
+def test_meridional_potential_on_half_ellipsoid():
+    """V_phi: 0 on pole+, pi on pole-, in between by the maximum principle, monotone along z on the
+    axis side (a meridian of the middle surface)."""
+    from workbench import load_scene
+    from workbench.sampling import evaluate_at
+    from pathlib import Path
+    scene = load_scene(Path(__file__).resolve().parents[1] / "geometries" / "half_ellipsoid.toml", ["order=2"])
+    res = run_scene(scene, StageCache())
+    assert set(res.potentials) == {"thickness", "phi", "z"}
+    assert "half" in res.mesh.mesh.GetBoundaries()
+    zs = np.linspace(-0.9, 0.9, 19) * 250
+    pts = np.stack([np.zeros_like(zs), 75 * np.sqrt(1 - (zs / 250) ** 2), zs], axis=1)
+    phi = evaluate_at(res.mesh.mesh, res.potentials["phi"].value, pts)[:, 0]
+    assert np.all(np.diff(phi) < 0)  # pi at the posterior end (z < 0), 0 at the anterior one
+    assert 0 < phi.min() and phi.max() < math.pi
+    vz = evaluate_at(res.mesh.mesh, res.potentials["z"].value, pts)[:, 0]
+    assert np.all(np.diff(vz) > 0)

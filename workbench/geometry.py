@@ -92,6 +92,8 @@ def csg_geometry(geometry):
                  * Plane(Pnt(0, 0, g.z_min), Vec(0, 0, -1)).bc("z-")
                  * Plane(Pnt(0, 0, g.z_max), Vec(0, 0, 1)).bc("z+"))
     solid = _cut_poles(g, solid)
+    if getattr(g, "half", False):
+        solid = solid * Plane(o, Vec(0, -1, 0)).bc("half")  # its own plane object: its own name
     geo = CSGeometry()
     if has_slit(g):
         # four quadrant domains: every face descriptor then has one (domin, domout) pair, so the

@@ -41,7 +41,9 @@ def _positive(kind: str, **values: float) -> None:
 
 @dataclass(frozen=True)
 class EllipsoidGeometry:
-    """Hollow ellipsoid: middle semi-axes a (along z), b (x), c (y), thickness h (SPEC §2)."""
+    """Hollow ellipsoid: middle semi-axes a (along z), b (x), c (y), thickness h (SPEC §2).
+    ``pole_cut < 1`` opens the poles (faces pole-, pole+ at z = -+pole_cut a); ``slit`` adds the
+    slit face y = 0, x > 0; ``half`` keeps y >= 0 only (face "half"), the shell of V_phi (Fig. 8)."""
 
     kind: ClassVar[str] = "ellipsoid"
     a: float = 250.0
@@ -50,9 +52,13 @@ class EllipsoidGeometry:
     h: float = 15.0
     slit: bool = False
     pole_cut: float = 1.0
+    half: bool = False
 
     def validate(self) -> None:
         _positive(self.kind, a=self.a, b=self.b, c=self.c, h=self.h)
+        if self.half and self.slit:
+            raise GeometryError("geometry.half = true with geometry.slit = true: the half ellipsoid "
+                                "(y >= 0) is already open along theta = 0; drop the slit")
         smallest = min(self.a, self.b, self.c)
         if self.h >= 2 * smallest:
             raise GeometryError(

@@ -83,6 +83,8 @@ def render(grid, scalars: str | None = "V3", surface=None, vectors: str | None =
 
     # keep the half y <= 0: its cut face y = 0 shows the potential through the thickness
     shown = grid.clip(normal=(0, 1, 0), origin=(0, 0, 0), invert=True) if clip else grid
+    if shown.n_points == 0:  # nothing on that side (the half ellipsoid y >= 0): draw it whole
+        shown = grid
     shown = shown.extract_surface(algorithm="dataset_surface")
     if scalars is not None and scalars in grid.point_data:
         plotter.add_mesh(shown, scalars=scalars, cmap="coolwarm", scalar_bar_args={"title": scalars, **bar})
