@@ -1,6 +1,6 @@
 """Electric against analytic elementary deformations on the Table 1 ellipsoid (SPEC §5, Fig. 2).
 
-For mesh levels 0..2 (uniform refinements of a one-layer mesh, order 2) and several amplitudes:
+For mesh levels 0, 1 (uniform refinements of a one-layer mesh, order 2) and several amplitudes:
   F_rel   = ||F_electric - F_analytic|| / ||F_analytic - I||   (L2 over |z| < 0.8 a)
   u_rel   = ||u_h - u_analytic|| / ||u_analytic||  (best-fit displacement, rigid motion removed)
   F_mesh  = ||F_electric(level) - F_electric(finest)|| / ||F_electric(finest) - I||  (discretization)
@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
+LEVELS = (0, 1)  # level 2 (VectorH1 p=2 on 1.5e5 tets, two direct solves) takes > 15 min here
 AMPLITUDES = {"elongation": [0.01, 0.02, 0.05], "bending": [0.005, 0.01, 0.02]}
 
 
@@ -30,7 +31,7 @@ def main():
     from workbench.sampling import evaluate_at, evaluate_mapped, map_points
 
     runs = []
-    for level in (0, 1, 2):
+    for level in LEVELS:
         scene = scene_from_dict({"kind": "ellipsoid", "order": 2, "needs": ["elementary_deformations"],
                                  "mesh": {"curvature_safety": 1.0, "min_layers": 1, "refinements": level}})
         t0 = time.perf_counter()

@@ -168,3 +168,34 @@ def test_meridional_potential_on_half_ellipsoid():
     assert 0 < phi.min() and phi.max() < math.pi
     vz = evaluate_at(res.mesh.mesh, res.potentials["z"].value, pts)[:, 0]
     assert np.all(np.diff(vz) > 0)
+
+
+def test_appendix_a_h_against_quadrature(tmp_path):
+    """a_h of u_h = a_h ln(r_h) + b_h converges to the value with the exact harmonic r_h (1D
+    quadrature), which differs from a = sigma_e re = -0.9 (r_h = r) by the coordinate's model error."""
+    import csv
+    import subprocess
+    import sys
+    from pathlib import Path
+    from workbench import load_scene
+    from workbench.studies import appendix_exact, appendix_exact_rh, appendix_study
+    root = Path(__file__).resolve().parents[1]
+    scene = load_scene(root / "geometries" / "annulus_appendix.toml", ["study.orders=[2, 4]"])
+    g, spec = scene.geometry, scene.study
+    assert appendix_exact(g, spec.sigma_inner, spec.sigma_outer) == pytest.approx(-0.9, abs=1e-15)
+    a_rh = appendix_exact_rh(g, spec.sigma_inner, spec.sigma_outer)
+    assert a_rh == pytest.approx(-0.899167899034, abs=1e-11)  # measured; model error 8.3e-4
+    rows = appendix_study(scene, progress=lambda *_: None)
+    quartic = [r for r in rows if r["order"] == 4]
+    for r in quartic:  # the exact r_h integrated on the curved mesh: geometry error only (~1e-12)
+        assert abs(r["a_rh_mesh"] - a_rh) < 1e-9
+    assert abs(quartic[-1]["a_h"] - a_rh) < 1e-10  # measured 8e-15 on the refined mesh
+    coarse, fine = [r for r in rows if r["order"] == 2]
+    assert fine["error_vs_exact_rh"] < coarse["error_vs_exact_rh"] / 4  # h halves: ~h^{2p} ideally
+    proc = subprocess.run([sys.executable, "-m", "workbench.cli", "study", "geometries/annulus_appendix.toml",
+                           "--set", "study.orders=[2]", "--out", str(tmp_path)], cwd=root,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "study.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert {"mesh", "order", "ndof", "a_h"} <= set(table[0]) and len(table) == 2

@@ -1,4 +1,4 @@
-"""``workbench run SCENE.toml [--set key=value ...] [--out DIR]``.
+"""``workbench run SCENE.toml [--set key=value ...] [--out DIR]`` and ``workbench study SCENE.toml``.
 
 Prints a short table and writes DIR/summary.json, DIR/<scene>.vtu (ParaView) and DIR/<scene>.png.
 Invalid input exits with status 2 and the message, without a traceback.
@@ -95,6 +95,30 @@ def run(args) -> int:
     return 0
 
 
+def study(args) -> int:
+    from .studies import appendix_study, write_csv
+
+    scene = load_scene(args.scene, args.set)
+    out = Path(args.out) if args.out else Path("out") / f"{scene.name}_study"
+    print(f"study {scene.study.kind} on {scene.name}: levels {list(scene.study.levels)}, "
+          f"orders {list(scene.study.orders)}")
+    t0 = time.perf_counter()
+    rows = appendix_study(scene)
+    path = write_csv(rows, out / "study.csv")
+    width = max(len(r["mesh"]) for r in rows)
+    print(f"a with the exact r_h (1D quadrature) = {rows[0]['a_exact_rh']:.12f}; with r_h = r: "
+          f"{rows[0]['a_exact']:.12f} (model error {rows[0]['model_error']:.2e})")
+    print(f"{'mesh':<{width}}  order  {'ndof':>6s}  {'a_h':>16s}  {'exact r_h, mesh':>16s}  {'|a_h - a(r_ex)|':>15s}")
+    for r in rows:
+        print(f"{r['mesh']:<{width}}  {r['order']:5d}  {r['ndof']:6d}  {r['a_h']:16.12f}  "
+              f"{r['a_rh_mesh']:16.12f}  {r['error_vs_exact_rh']:15.2e}")
+    summary = {"scene": scene.name, "study": scene.study.kind, "a_exact": rows[0]["a_exact"],
+               "rows": rows, "timings": {"total": time.perf_counter() - t0}}
+    (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
+    print(f"wrote {path}, {out / 'summary.json'}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="workbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -104,9 +128,13 @@ def main(argv=None) -> int:
                        help="override a scene value, e.g. --set geometry.h=10 --set order=3")
     p_run.add_argument("--out", help="output folder (default out/<scene name>)")
     p_run.add_argument("--no-files", action="store_true", help="summary.json only, no VTU/PNG")
+    p_study = sub.add_parser("study", help="run a scene's [study] and write study.csv")
+    p_study.add_argument("scene", help="scene TOML file, e.g. geometries/annulus_appendix.toml")
+    p_study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p_study.add_argument("--out", help="output folder (default out/<scene name>_study)")
     args = parser.parse_args(argv)
     try:
-        return run(args)
+        return run(args) if args.command == "run" else study(args)
     except WorkbenchError as exc:
         print(f"workbench: error: {exc}", file=sys.stderr)
         return 2

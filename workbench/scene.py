@@ -326,6 +326,32 @@ class VizSpec:
             raise SceneError(f"viz.subdivision = {self.subdivision!r}: must be between 0 and 6")
 
 
+STUDY_KINDS = ("appendix",)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What ``workbench study`` runs. ``appendix``: the annulus study of the paper's Appendix, the
+    one-parameter Galerkin value a_h of u_h = a_h ln(r_h) + b_h with boundary fluxes sigma_inner,
+    sigma_outer, for each mesh level and order."""
+
+    kind: str = "appendix"
+    orders: tuple = (2, 3, 4)
+    levels: tuple = (0, 1)
+    sigma_inner: float = 1.0
+    sigma_outer: float = -0.9
+
+    def validate(self) -> None:
+        if self.kind not in STUDY_KINDS:
+            raise SceneError(f"study.kind = {self.kind!r}: must be one of {', '.join(STUDY_KINDS)}")
+        for o in self.orders:
+            if isinstance(o, bool) or not isinstance(o, int) or not 1 <= o <= 8:
+                raise SceneError(f"study.orders contains {o!r}: orders are integers 1..8")
+        for lev in self.levels:
+            if isinstance(lev, bool) or not isinstance(lev, int) or not 0 <= lev <= 5:
+                raise SceneError(f"study.levels contains {lev!r}: levels are integers 0..5")
+
+
 # stage names a scene may ask for, with what each needs first ("basis" also needs the tangential
 # potentials of its geometry: see Scene.validate)
 STAGES = {
@@ -366,6 +392,7 @@ class Scene:
     frames: FrameSpec = field(default_factory=FrameSpec)
     viz: VizSpec = field(default_factory=VizSpec)
     amplitudes: tuple[tuple[str, float], ...] = ()
+    study: StudySpec = field(default_factory=StudySpec)
 
     @property
     def kind(self) -> str:
@@ -405,13 +432,13 @@ class Scene:
             if not math.isfinite(value):
                 raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")
         self.geometry.validate()
-        for part in (self.mesh, self.solver, self.frames, self.viz):
+        for part in (self.mesh, self.solver, self.frames, self.viz, self.study):
             part.validate()
 
     def to_dict(self) -> dict:
         """Plain data that :func:`scene_from_dict` turns back into this scene."""
         out = {"name": self.name, "kind": self.kind, "order": self.order, "needs": list(self.needs)}
-        for key in ("geometry", "mesh", "solver", "frames", "viz"):
+        for key in ("geometry", "mesh", "solver", "frames", "viz", "study"):
             out[key] = dataclasses.asdict(getattr(self, key))
         out["amplitudes"] = dict(self.amplitudes)
         return out
@@ -463,6 +490,10 @@ def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
         if not isinstance(value, str):
             raise SceneError(f"{where} = {value!r}: must be a string")
         return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise SceneError(f"{where} = {value!r}: must be a list")
+        return tuple(value)
     return value
 
 
@@ -481,7 +512,8 @@ def _build(cls, section: str, data: Any):
     return cls(**values)
 
 
-TOP_KEYS = ("name", "kind", "order", "needs", "geometry", "mesh", "solver", "frames", "viz", "amplitudes")
+TOP_KEYS = ("name", "kind", "order", "needs", "geometry", "mesh", "solver", "frames", "viz", "amplitudes",
+            "study")
 
 
 def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
@@ -516,6 +548,7 @@ def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
         frames=_build(FrameSpec, "frames", data.get("frames", {})),
         viz=_build(VizSpec, "viz", data.get("viz", {})),
         amplitudes=tuple(amps),
+        study=_build(StudySpec, "study", data.get("study", {})),
     )
     scene.validate()
     return scene
