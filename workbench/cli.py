@@ -98,10 +98,13 @@ def run(args) -> int:
 def study(args) -> int:
     from .studies import appendix_study, write_csv
 
-    scene = load_scene(args.scene, args.set)
+    overrides = list(args.set) + ([f"study.kind={args.kind}"] if args.kind else [])
+    scene = load_scene(args.scene, overrides)
     out = Path(args.out) if args.out else Path("out") / f"{scene.name}_study"
     print(f"study {scene.study.kind} on {scene.name}: levels {list(scene.study.levels)}, "
           f"orders {list(scene.study.orders)}")
+    if scene.study.kind != "appendix":
+        return convergence(scene, out)
     t0 = time.perf_counter()
     rows = appendix_study(scene)
     path = write_csv(rows, out / "study.csv")
@@ -119,6 +122,29 @@ def study(args) -> int:
     return 0
 
 
+def convergence(scene, out) -> int:
+    from .studies import STRATEGIES, convergence_study, plot_error_vs_cost, verdict, write_csv
+
+    kinds = STRATEGIES if scene.study.kind == "all" else (scene.study.kind,)
+    t0 = time.perf_counter()
+    rows = convergence_study(scene, kinds)
+    path = write_csv(_union_columns(rows), out / "study.csv")
+    png = plot_error_vs_cost(rows, out / "error_vs_cost.png")
+    text = verdict(rows)
+    print(text)
+    (out / "summary.json").write_text(json.dumps(_json_safe(
+        {"scene": scene.name, "study": scene.study.kind, "verdict": text, "rows": rows,
+         "timings": {"total": time.perf_counter() - t0}}), indent=2))
+    print(f"wrote {path}, {png}, {out / 'summary.json'}")
+    return 0
+
+
+def _union_columns(rows):
+    """Rows with every column (missing values empty), so the CSV stays tidy across strategies."""
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    return [{k: r.get(k, "") for k in columns} for r in rows]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="workbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -132,6 +158,8 @@ def main(argv=None) -> int:
     p_study.add_argument("scene", help="scene TOML file, e.g. geometries/annulus_appendix.toml")
     p_study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p_study.add_argument("--out", help="output folder (default out/<scene name>_study)")
+    p_study.add_argument("--kind", choices=["appendix", "h", "p", "adaptive", "all"],
+                         help="override the scene's study.kind")
     args = parser.parse_args(argv)
     try:
         return run(args) if args.command == "run" else study(args)

@@ -326,22 +326,31 @@ class VizSpec:
             raise SceneError(f"viz.subdivision = {self.subdivision!r}: must be between 0 and 6")
 
 
-STUDY_KINDS = ("appendix",)
+STUDY_KINDS = ("appendix", "h", "p", "adaptive", "all")
 
 
 @dataclass(frozen=True)
 class StudySpec:
     """What ``workbench study`` runs. ``appendix``: the annulus study of the paper's Appendix, the
     one-parameter Galerkin value a_h of u_h = a_h ln(r_h) + b_h with boundary fluxes sigma_inner,
-    sigma_outer, for each mesh level and order."""
+    sigma_outer, for each mesh level and order. ``h`` (uniform refinement over ``levels`` at the
+    scene's order), ``p`` (``orders`` on the scene's mesh), ``adaptive`` (ZZ estimator + Dörfler
+    marking from the scene's mesh) or ``all``: error against ndof and wall time of V3."""
 
     kind: str = "appendix"
     orders: tuple = (2, 3, 4)
     levels: tuple = (0, 1)
     sigma_inner: float = 1.0
     sigma_outer: float = -0.9
+    bulk: float = 0.5            # Dörfler parameter of the adaptive loop
+    max_ndof: int = 200_000      # adaptive stopping: dof budget
+    max_steps: int = 8           # ... step budget
+    time_budget: float = 120.0   # ... seconds
+    tol: float = 0.0             # ... estimated H1 error
 
     def validate(self) -> None:
+        if not 0 < self.bulk <= 1:
+            raise SceneError(f"study.bulk = {self.bulk!r}: the Dörfler parameter must be in (0, 1]")
         if self.kind not in STUDY_KINDS:
             raise SceneError(f"study.kind = {self.kind!r}: must be one of {', '.join(STUDY_KINDS)}")
         for o in self.orders:

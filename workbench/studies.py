@@ -94,3 +94,132 @@ def write_csv(rows: list[dict], path) -> Path:
         writer.writeheader()
         writer.writerows(rows)
     return path
+
+
+STRATEGIES = ("h", "p", "adaptive")
+
+
+def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
+    """V3 by uniform h-refinement, p-refinement and adaptive refinement. One row per run/step:
+    strategy, ndof, wall time (uniform: that run, meshing included; adaptive: cumulative from the
+    first mesh), stage times, ZZ estimate, capacitance, and where V3 is known exactly the true
+    H1-seminorm error and the efficiency index."""
+    import dataclasses
+
+    from ngsolve import Integrate, InnerProduct
+
+    from .estimators import adaptive_solve, zz_estimator
+    from .exact import exact_capacitance, exact_thickness_potential
+    from .geometry import THICKNESS_FACES, mesh_scene
+    from .potentials import solve_laplace
+
+    exact = exact_thickness_potential(scene.geometry)
+    c_exact = exact_capacitance(scene.geometry)
+    h = scene.geometry.h
+    plus, minus = THICKNESS_FACES[scene.kind]
+    spec = scene.study
+    rows = []
+
+    def record(strategy, step, order, mesh, sol, eta, wall, t_mesh, t_est):
+        energy = Integrate(InnerProduct(sol.gradient, sol.gradient), mesh, order=2 * order)
+        row = {"strategy": strategy, "step": step, "order": order, "ne": mesh.ne, "ndof": sol.ndof,
+               "mesh_s": t_mesh, "assemble_s": sol.timings["assemble"], "solve_s": sol.timings["solve"],
+               "estimate_s": t_est, "wall_s": wall, "estimate": eta, "capacitance": energy / h ** 2}
+        if exact is not None:
+            e = sol.gradient - exact[1]
+            row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mesh, order=2 * order + 4))
+            row["efficiency"] = eta / row["error_h1"]
+        if c_exact is not None:
+            row["capacitance_rel_error"] = abs(row["capacitance"] / c_exact - 1)
+        rows.append(row)
+        progress(f"  {strategy:8s} step {step}: p={order} ndof {sol.ndof:8d} estimate {eta:.3e}"
+                 + (f" true {row['error_h1']:.3e} eff {row['efficiency']:.2f}" if exact is not None else "")
+                 + f" {wall:.2f} s")
+
+    def run_uniform(strategy, step, s):
+        t0 = time.perf_counter()
+        mr = mesh_scene(s)
+        t_mesh = time.perf_counter() - t0
+        sol = solve_laplace(mr.mesh, s.order, {plus: h / 2, minus: -h / 2}, s.solver)
+        t1 = time.perf_counter()
+        eta, _ = zz_estimator(sol, mr.mesh, s.order)
+        t_est = time.perf_counter() - t1
+        record(strategy, step, s.order, mr.mesh, sol, eta, time.perf_counter() - t0, t_mesh, t_est)
+
+    if "h" in kinds:
+        for step, level in enumerate(spec.levels):
+            run_uniform("h", step, scene.replace(mesh=dataclasses.replace(scene.mesh, refinements=level)))
+    if "p" in kinds:
+        for step, order in enumerate(spec.orders):
+            run_uniform("p", step, scene.replace(order=order))
+    if "adaptive" in kinds:
+        t0 = time.perf_counter()
+        mr = mesh_scene(scene)
+        t_mesh = time.perf_counter() - t0
+
+        def solve(mesh):
+            return solve_laplace(mesh, scene.order, {plus: h / 2, minus: -h / 2}, scene.solver)
+
+        steps = adaptive_solve(mr.mesh, scene.order, solve, exact=exact, bulk=spec.bulk, tol=spec.tol,
+                               max_ndof=spec.max_ndof, max_steps=spec.max_steps, time_budget=spec.time_budget,
+                               progress=lambda *_: None)
+        for r in steps:
+            row = {"strategy": "adaptive", "step": r["step"], "order": scene.order, "ne": r["ne"],
+                   "ndof": r["ndof"], "mesh_s": t_mesh if r["step"] == 0 else 0.0,
+                   "assemble_s": r["assemble_s"], "solve_s": r["solve_s"], "estimate_s": r["estimate_s"],
+                   "wall_s": r["wall_s"] + t_mesh, "estimate": r["estimate"], "volume": r["volume"]}
+            for key in ("error_h1", "efficiency"):
+                if key in r:
+                    row[key] = r[key]
+            rows.append(row)
+            progress(f"  adaptive step {r['step']}: ndof {r['ndof']:8d} estimate {r['estimate']:.3e}"
+                     + (f" true {r['error_h1']:.3e} eff {r['efficiency']:.2f}" if "error_h1" in r else "")
+                     + f" {row['wall_s']:.2f} s")
+    return rows
+
+
+def verdict(rows: list[dict]) -> str:
+    """Which strategy reaches the smallest error every strategy reached, in the least wall time."""
+    key = "error_h1" if all("error_h1" in r for r in rows) else "estimate"
+    by = {}
+    for r in rows:
+        by.setdefault(r["strategy"], []).append(r)
+    if len(by) < 2:
+        return f"one strategy only ({', '.join(by)}): nothing to compare"
+    target = max(min(r[key] for r in rs) for rs in by.values())
+    reach = {}
+    for name, rs in by.items():
+        hits = [r for r in rs if r[key] <= target * (1 + 1e-12)]
+        reach[name] = min(r["wall_s"] for r in hits)
+    best = min(reach, key=reach.get)
+    others = ", ".join(f"{n} {t:.2f} s" for n, t in sorted(reach.items(), key=lambda kv: kv[1]))
+    return (f"to the {'true H1 error' if key == 'error_h1' else 'estimated H1 error'} {target:.3e} "
+            f"(the smallest every strategy reached): {best} is fastest ({others})")
+
+
+def plot_error_vs_cost(rows: list[dict], path) -> Path:
+    """Log-log error against ndof and against wall time, all strategies on the same axes."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = "error_h1" if all("error_h1" in r for r in rows) else "estimate"
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name in dict.fromkeys(r["strategy"] for r in rows):
+        rs = [r for r in rows if r["strategy"] == name]
+        for ax, x in zip(axes, ("ndof", "wall_s")):
+            ax.loglog([r[x] for r in rs], [r[key] for r in rs], "o-", label=f"{name} ({key})")
+            if key == "error_h1":
+                ax.loglog([r[x] for r in rs], [r["estimate"] for r in rs], "x:", color=ax.lines[-1].get_color(),
+                          label=f"{name} (estimate)")
+    axes[0].set_xlabel("ndof")
+    axes[1].set_xlabel("wall time [s]")
+    for ax in axes:
+        ax.set_ylabel("H1-seminorm error of V3")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
