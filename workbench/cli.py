@@ -145,6 +145,15 @@ def _union_columns(rows):
     return [{k: r.get(k, "") for k in columns} for r in rows]
 
 
+def sweep(args) -> int:
+    from .sweeps import run_sweep
+    out = Path(args.out) if args.out else Path("out") / Path(args.sweep).stem
+    rows = run_sweep(args.sweep, out, workers=args.workers, threads=args.threads, scheduler=args.scheduler)
+    failed = [r for r in rows if r["status"] != "ok"]
+    print(f"{len(rows) - len(failed)} points ok, {len(failed)} failed")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="workbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -160,9 +169,15 @@ def main(argv=None) -> int:
     p_study.add_argument("--out", help="output folder (default out/<scene name>_study)")
     p_study.add_argument("--kind", choices=["appendix", "h", "p", "adaptive", "all"],
                          help="override the scene's study.kind")
+    p_sweep = sub.add_parser("sweep", help="run a sweep file's points on Dask, resumable")
+    p_sweep.add_argument("sweep", help="sweep TOML file, e.g. geometries/sweeps/sphere_kh.toml")
+    p_sweep.add_argument("--out", help="results store (default out/<sweep name>)")
+    p_sweep.add_argument("--workers", type=int, default=1, help="Dask worker processes (local cluster)")
+    p_sweep.add_argument("--threads", type=int, default=1, help="NGSolve threads per worker")
+    p_sweep.add_argument("--scheduler", help="address of an existing Dask scheduler")
     args = parser.parse_args(argv)
     try:
-        return run(args) if args.command == "run" else study(args)
+        return {"run": run, "study": study, "sweep": sweep}[args.command](args)
     except WorkbenchError as exc:
         print(f"workbench: error: {exc}", file=sys.stderr)
         return 2
