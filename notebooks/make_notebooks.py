@@ -198,6 +198,85 @@ display(Image(data=picture.value))"""),
 ]
 
 
+CONVERGENCE = [
+    new_markdown_cell("""# 04 · Convergence: the Appendix study and error against run time
+
+1. The paper's Appendix on the annulus 0.9 <= r <= 1: the electric radial coordinate r_h and the
+   one-parameter Galerkin value a_h of u_h = a_h ln(r_h) + b_h (boundary fluxes 1 and -0.9).
+2. V3 on a thick sphere shell by uniform h-, p- and adaptive refinement (ZZ estimator, Dörfler
+   marking): true and estimated error against ndof and against wall time."""),
+    new_code_cell("""import os, tempfile
+from pathlib import Path
+from IPython.display import Image, display
+from workbench import load_scene
+from workbench.studies import (appendix_study, convergence_study, format_rows, plot_error_vs_cost, verdict)
+
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+out = Path(tempfile.mkdtemp())
+appendix = load_scene(Path("..") / "geometries" / "annulus_appendix.toml",
+                      ["study.orders=[2, 3]"] if SMALL else [])
+rows = appendix_study(appendix, progress=lambda *_: None)
+print(format_rows(rows, ["mesh", "order", "ndof", "a_h", "a_exact_rh", "a_exact", "error_vs_exact_rh", "model_error"]))"""),
+    new_markdown_cell("""a_h converges to the value with the exact harmonic r_h (1D quadrature), not to -0.9: the
+difference, 8.3e-4, is the model error of using r_h in place of r."""),
+    new_code_cell("""sphere = load_scene(Path("..") / "geometries" / "sphere_study.toml",
+                    ["study.levels=[0, 1]", "study.orders=[1, 2, 3]", "study.max_steps=3"] if SMALL else [])
+study = convergence_study(sphere, progress=lambda *_: None)
+plot_error_vs_cost(study, out / "error_vs_cost.png")
+display(Image(filename=str(out / "error_vs_cost.png")))
+print(verdict(study))
+print(format_rows(study, ["strategy", "step", "order", "ndof", "wall_s", "estimate", "error_h1", "efficiency"]))"""),
+]
+
+SWEEPS = [
+    new_markdown_cell("""# 05 · Model error against curvature x thickness (Fig. 5)
+
+How far the V3 = 0 surface drifts from the true middle surface (divided by h), and how far n0 turns
+from the true normal, as kappa*h grows: spheres (closed form drift/h = kappa h / 4), tori and
+ellipsoids. The sweeps run on a local Dask cluster; each point is stored as it finishes."""),
+    new_code_cell("""import os, tempfile
+from pathlib import Path
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from IPython.display import Image, display
+from workbench.sweeps import run_sweep
+from workbench.studies import format_rows
+
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+out = Path(tempfile.mkdtemp())
+sweeps = Path("..") / "geometries" / "sweeps"
+names = ["sphere_kh", "torus_kh"] if SMALL else ["sphere_kh", "torus_kh", "ellipsoid_bh"]
+tables = {}
+for name in names:
+    src = sweeps / f"{name}.toml"
+    if SMALL:  # three points per family, a cheaper order
+        text = src.read_text().replace("order = 3", "order = 2").replace("order = 4", "order = 2")
+        lines = [l for l in text.splitlines() if not l.startswith('"geometry.R" = [') and not l.startswith('"geometry.r" = [')]
+        lines.append('"geometry.R" = [60.0, 30.0, 15.0]' if name == "sphere_kh" else '"geometry.r" = [60.0, 30.0, 20.0]')
+        text = chr(10).join(lines).replace('base = "../', f'base = "{sweeps.resolve().parent}/')
+        src = out / f"{name}.toml"
+        src.write_text(text)
+    rows = run_sweep(src, out / name, workers=1, progress=lambda *_: None)
+    tables[name] = [r for r in rows if r["status"] == "ok"]
+print(format_rows(tables["sphere_kh"], ["kappa_h", "mean_drift_over_h", "closed_form_drift_over_h",
+                                        "max_drift_over_h", "max_normal_angle_deg"]))"""),
+    new_code_cell("""fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+def col(rows, key):
+    return [r[key] for r in rows]
+for name, t in tables.items():
+    axes[0].plot(col(t, "kappa_h"), col(t, "max_drift_over_h"), "o-", label=f"{name} max")
+    axes[0].plot(col(t, "kappa_h"), col(t, "mean_drift_over_h"), "x--", label=f"{name} mean")
+    axes[1].plot(col(t, "kappa_h"), col(t, "max_normal_angle_deg"), "o-", label=name)
+t = tables["sphere_kh"]
+axes[0].plot(col(t, "kappa_h"), [k / 4 for k in col(t, "kappa_h")], "k:", label="sphere closed form kappa h / 4")
+axes[0].set_xlabel("kappa h"); axes[0].set_ylabel("drift / h"); axes[0].legend(fontsize=8)
+axes[1].set_xlabel("kappa h"); axes[1].set_ylabel("max angle(n0, true normal) [deg]"); axes[1].legend(fontsize=8)
+fig.savefig(out / "fig5.png", dpi=90, bbox_inches="tight")
+display(Image(filename=str(out / "fig5.png")))"""),
+]
+
+
 def write(name, cells):
     nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                             "language": "python"}})
@@ -208,3 +287,5 @@ if __name__ == "__main__":
     write("01_thickness_potential.ipynb", THICKNESS)
     write("02_coordinates.ipynb", COORDINATES)
     write("03_elementary_deformations.ipynb", DEFORMATIONS)
+    write("04_convergence.ipynb", CONVERGENCE)
+    write("05_sweeps.ipynb", SWEEPS)

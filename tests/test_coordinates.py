@@ -199,3 +199,16 @@ def test_appendix_a_h_against_quadrature(tmp_path):
     with (tmp_path / "study.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert {"mesh", "order", "ndof", "a_h"} <= set(table[0]) and len(table) == 2
+
+
+def test_torus_scene_meshes_with_exact_volume():
+    """The shipped torus.toml meshes (Netgen needs maxh below ~ half the inner tube radius; the
+    workbench caps it) and its curved volume is 4 pi^2 R r h."""
+    from pathlib import Path
+    from ngsolve import CF, Integrate
+    from workbench import load_scene
+    scene = load_scene(Path(__file__).resolve().parents[1] / "geometries" / "torus.toml",
+                       ["order=3", "mesh.min_layers=1"])
+    mr = mesh_scene(scene)
+    g = scene.geometry
+    assert abs(Integrate(CF(1), mr.mesh) / (4 * math.pi ** 2 * g.R * g.r * g.h) - 1) < 1e-4

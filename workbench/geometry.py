@@ -266,6 +266,17 @@ def _bnd():
     return BND
 
 
+def effective_maxh(scene) -> float:
+    """mesh.maxh, capped where Netgen's surface mesher is known to fail: on a torus shell it needs
+    maxh below about half the inner tube radius r - h/2 (measured, R = 150, r = 50: h = 15 meshes
+    with maxh 25 and fails with 40; h = 30 and 50 need 15)."""
+    maxh = scene.mesh.maxh
+    g = scene.geometry
+    if g.kind == "torus":
+        maxh = min(maxh, 0.4 * (g.r - g.h / 2))
+    return maxh
+
+
 def generate_mesh(scene):
     """Netgen volume mesh (straight, uncurved) of the scene's geometry; seconds spent."""
     from ngsolve import Mesh
@@ -276,13 +287,14 @@ def generate_mesh(scene):
         if scene.kind == "annulus":
             ngmesh = geo.GenerateMesh(maxh=min(scene.mesh.maxh, scene.geometry.maxh))
         else:
-            ngmesh = geo.GenerateMesh(maxh=scene.mesh.maxh, curvaturesafety=scene.mesh.curvature_safety)
+            ngmesh = geo.GenerateMesh(maxh=effective_maxh(scene),
+                                      curvaturesafety=scene.mesh.curvature_safety)
         if has_slit(scene.geometry):
             _name_interfaces(ngmesh)
     except Exception as exc:  # netgen raises NgException (a plain Exception)
         raise MeshingError(
             f"Netgen could not mesh {scene.kind} geometry {scene.geometry} with mesh.maxh = "
-            f"{scene.mesh.maxh:g}, mesh.curvature_safety = {scene.mesh.curvature_safety:g}: {exc}; "
+            f"{effective_maxh(scene):g}, mesh.curvature_safety = {scene.mesh.curvature_safety:g}: {exc}; "
             "where the shell is thin or strongly curved, raise curvature_safety or lower maxh") from None
     mesh = Mesh(ngmesh)
     if mesh.ne == 0:

@@ -223,3 +223,14 @@ def plot_error_vs_cost(rows: list[dict], path) -> Path:
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def format_rows(rows: list[dict], columns) -> str:
+    """A plain-text table of ``columns`` of tidy rows (floats in %.6g)."""
+    def cell(v):
+        return f"{v:.6g}" if isinstance(v, float) else str(v)
+    body = [[cell(r.get(c, "")) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(b[i]) for b in body)) for i, c in enumerate(columns)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths))]
+    lines += ["  ".join(v.rjust(w) for v, w in zip(b, widths)) for b in body]
+    return "\n".join(lines)

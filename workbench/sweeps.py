@@ -7,6 +7,7 @@ A sweep file (TOML) names a base scene and its axes::
     order = 3
     [axes]                              # the Cartesian product of these lists
     "geometry.R" = [30.0, 60.0, 120.0]
+    "geometry.b,geometry.c" = [50.0, 75.0]   # one axis setting several keys together
 
 Each point runs the base scene's middle-surface stage and records kappa*h (h times the largest
 principal curvature of the true/nominal middle surface), max/mean drift/h, max/mean angle between
@@ -54,7 +55,8 @@ def load_sweep(path) -> dict:
     fixed = [f"{k}={_toml_value(v)}" for k, v in data.get("set", {}).items()]
     points = []
     for values in itertools.product(*axes.values()):
-        overrides = fixed + [f"{k}={_toml_value(v)}" for k, v in zip(axes, values)]
+        # an axis "geometry.b,geometry.c" sets every listed key to the same value
+        overrides = fixed + [f"{k.strip()}={_toml_value(v)}" for key, v in zip(axes, values) for k in key.split(",")]
         point_id = hashlib.sha1("\n".join(overrides).encode()).hexdigest()[:12]
         points.append({"id": point_id, "overrides": overrides, "axes": dict(zip(axes, values))})
     return {"name": data.get("name", path.stem), "base": str(base), "points": points, "axes": list(axes)}
