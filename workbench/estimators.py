@@ -71,7 +71,8 @@ def adaptive_solve(mesh, order: int, solve, exact=None, bulk: float = 0.5, tol: 
         row = {"step": step, "ne": mesh.ne, "ndof": sol.ndof, "estimate": eta,
                "assemble_s": sol.timings.get("assemble", 0.0), "solve_s": sol.timings.get("solve", 0.0),
                "estimate_s": t_est, "wall_s": time.perf_counter() - t_start,
-               "volume": Integrate(CF(1), mesh, order=2 * order)}
+               "volume": Integrate(CF(1), mesh, order=2 * order),
+               "energy": Integrate(InnerProduct(sol.gradient, sol.gradient), mesh, order=2 * order)}
         if exact is not None:
             e = sol.gradient - exact[1]
             row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mesh, order=2 * order + 4))

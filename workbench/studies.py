@@ -167,7 +167,10 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
             row = {"strategy": "adaptive", "step": r["step"], "order": scene.order, "ne": r["ne"],
                    "ndof": r["ndof"], "mesh_s": t_mesh if r["step"] == 0 else 0.0,
                    "assemble_s": r["assemble_s"], "solve_s": r["solve_s"], "estimate_s": r["estimate_s"],
-                   "wall_s": r["wall_s"] + t_mesh, "estimate": r["estimate"], "volume": r["volume"]}
+                   "wall_s": r["wall_s"] + t_mesh, "estimate": r["estimate"],
+                   "capacitance": r["energy"] / h ** 2, "volume": r["volume"]}
+            if c_exact is not None:
+                row["capacitance_rel_error"] = abs(row["capacitance"] / c_exact - 1)
             for key in ("error_h1", "efficiency"):
                 if key in r:
                     row[key] = r[key]
