@@ -252,8 +252,8 @@ for name in names:
     src = sweeps / f"{name}.toml"
     if SMALL:  # three points per family, a cheaper order
         text = src.read_text().replace("order = 3", "order = 2").replace("order = 4", "order = 2")
-        lines = [l for l in text.splitlines() if not l.startswith('"geometry.R" = [') and not l.startswith('"geometry.r" = [')]
-        lines.append('"geometry.R" = [60.0, 30.0, 15.0]' if name == "sphere_kh" else '"geometry.r" = [60.0, 30.0, 20.0]')
+        lines = [l for l in text.splitlines() if not l.startswith(('"geometry.R" = [', '"geometry.h" = ['))]
+        lines.append('"geometry.R" = [60.0, 30.0, 15.0]' if name == "sphere_kh" else '"geometry.h" = [10.0, 30.0]')
         text = chr(10).join(lines).replace('base = "../', f'base = "{sweeps.resolve().parent}/')
         src = out / f"{name}.toml"
         src.write_text(text)
