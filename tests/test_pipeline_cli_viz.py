@@ -98,3 +98,16 @@ def test_cli_invalid_input_exits_cleanly(args, text):
     assert proc.returncode == 2
     assert text in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_two_dimensional_annulus_draws(tmp_path):
+    """The 2D path: triangles of the curved annulus, counter-clockwise, with V3 and V_theta."""
+    from workbench.viz import render, result_grid, write_vtu
+    res = run_scene(load_scene(ROOT / "geometries" / "annulus_appendix.toml"), StageCache())
+    grid = result_grid(res)
+    assert {"V3", "Vtheta"} <= set(grid.point_data.keys())
+    area = grid.compute_cell_sizes(length=False, volume=False)["Area"]
+    assert area.min() > 0 and abs(area.sum() / (np.pi * (1 - 0.81)) - 1) < 1e-5  # curved order 2
+    write_vtu(grid, tmp_path / "a.vtu")
+    assert render(grid, path=tmp_path / "a.png").std() > 5
+    assert abs(res.slit_jump["min"] - 2 * np.pi) < 1e-5

@@ -40,12 +40,48 @@ def reference_lattice(m: int):
     return np.array(points), np.array(tets, dtype=np.int64)
 
 
+@lru_cache(maxsize=None)
+def reference_triangle_lattice(m: int):
+    """Points and sub-triangles of the reference triangle split into m^2 pieces."""
+    m = max(int(m), 1)
+    index = {}
+    points = []
+    for j in range(m + 1):
+        for i in range(m + 1 - j):
+            index[(i, j)] = len(points)
+            points.append((i / m, j / m))
+    tris = []
+    for j in range(m):
+        for i in range(m - j):
+            tris.append([index[(i, j)], index[(i + 1, j)], index[(i, j + 1)]])
+            if i + j + 2 <= m:
+                tris.append([index[(i + 1, j)], index[(i + 1, j + 1)], index[(i, j + 1)]])
+    return np.array(points), np.array(tris, dtype=np.int64)
+
+
 def map_points(mesh, ref_points):
     """The MappedIntegrationPoints of ``ref_points`` on every volume element (element-major)."""
     from ngsolve import VOL, IntegrationRule
 
     rule = IntegrationRule(points=[tuple(p) for p in ref_points], weights=[0.0] * len(ref_points))
     return mesh.MapToAllElements(rule, VOL)
+
+
+def subdivided_triangles(mesh, subdivision: int):
+    """2D meshes: (points (n, 3) with z = 0, triangles (k, 3) counter-clockwise, mapped points)."""
+    from ngsolve import CF, x, y
+
+    ref, local = reference_triangle_lattice(2 ** subdivision)
+    mapped = map_points(mesh, ref)
+    xy = evaluate_mapped(CF((x, y)), mapped)
+    npe = len(ref)
+    tris = (np.arange(mesh.ne)[:, None, None] * npe + local[None, :, :]).reshape(-1, 3)
+    p = xy[tris]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    flip = area < 0
+    tris[flip, 1], tris[flip, 2] = tris[flip, 2].copy(), tris[flip, 1].copy()
+    return np.column_stack([xy, np.zeros(len(xy))]), tris, mapped
 
 
 def evaluate_mapped(cf, mapped):
@@ -79,7 +115,7 @@ def evaluate_at(mesh, cf, points):
     Point location picks some element containing the point: use points off interfaces where
     ``cf`` jumps."""
     pts = np.ascontiguousarray(points, dtype=float)
-    located = mesh(pts[:, 0], pts[:, 1], pts[:, 2])
+    located = mesh(*(pts[:, k] for k in range(mesh.dim)))
     found = located["nr"] >= 0
     dim = cf.dim
     values = np.full((len(pts), dim), np.nan)

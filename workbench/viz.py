@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sampling import evaluate_mapped, subdivided_tets
+from .sampling import evaluate_mapped, subdivided_tets, subdivided_triangles
 
 
 def _pyvista():
@@ -26,8 +26,12 @@ def to_pyvista(mesh, fields: dict, subdivision: int = 2):
     edge (points per element, so discontinuous fields like n0 stay exact at element level);
     ``fields`` maps names to CoefficientFunctions."""
     pv = _pyvista()
-    xyz, tets, mapped = subdivided_tets(mesh, subdivision)
-    grid = pv.UnstructuredGrid({pv.CellType.TETRA: tets}, xyz)
+    if mesh.dim == 2:
+        xyz, cells, mapped = subdivided_triangles(mesh, subdivision)
+        grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: cells}, xyz)
+    else:
+        xyz, cells, mapped = subdivided_tets(mesh, subdivision)
+        grid = pv.UnstructuredGrid({pv.CellType.TETRA: cells}, xyz)
     for name, cf in fields.items():
         values = evaluate_mapped(cf, mapped)
         grid.point_data[name] = values[:, 0] if values.shape[1] == 1 else values
@@ -77,10 +81,16 @@ def render(grid, scalars: str | None = "V3", surface=None, vectors: str | None =
     bar = {"color": "black", "vertical": True, "position_x": 0.86, "position_y": 0.2, "height": 0.6}
 
     def camera():
+        if planar:  # 2D: from above
+            plotter.view_xy()
+            return
         # look at the cut face from +y and a little above, the long axis z horizontal
         plotter.view_vector((0.5, 1.0, 0.15), viewup=(1, 0, 0))
         plotter.camera.zoom(1.5)
 
+    planar = bool(np.allclose(grid.points[:, 2], 0.0))
+    if planar:
+        clip = False
     # keep the half y <= 0: its cut face y = 0 shows the potential through the thickness
     shown = grid.clip(normal=(0, 1, 0), origin=(0, 0, 0), invert=True) if clip else grid
     if shown.n_points == 0:  # nothing on that side (the half ellipsoid y >= 0): draw it whole
