@@ -62,9 +62,7 @@ def adaptive_solve(mesh, order: int, solve, exact=None, bulk: float = 0.5, tol: 
     rows = []
     t_start = time.perf_counter()
     for step in range(max_steps):
-        t0 = time.perf_counter()
         sol = solve(mesh)
-        t_solve = time.perf_counter() - t0
         t0 = time.perf_counter()
         eta, local = zz_estimator(sol, mesh, order)
         t_est = time.perf_counter() - t0
@@ -83,5 +81,4 @@ def adaptive_solve(mesh, order: int, solve, exact=None, bulk: float = 0.5, tol: 
         if eta <= tol or sol.ndof >= max_ndof or time.perf_counter() - t_start >= time_budget:
             break
         refine_marked(mesh, dorfler_mark(local, bulk), order)
-        _ = t_solve
     return rows

@@ -239,7 +239,9 @@ def thickness_layers(mesh, faces) -> dict:
         cells = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
     nv = mesh.nv
     top, bottom = set(), set()
-    for el in mesh.Elements(_bnd()):
+    from ngsolve import BND
+
+    for el in mesh.Elements(BND):
         if el.mat == faces[0]:
             top.update(v.nr for v in el.vertices)
         elif el.mat == faces[1]:
@@ -259,11 +261,6 @@ def thickness_layers(mesh, faces) -> dict:
     d = dist[np.fromiter(bottom, dtype=np.int64)]
     return {"min": float(d.min()), "p5": float(np.percentile(d, 5)), "median": float(np.median(d)),
             "mean": float(d.mean())}
-
-
-def _bnd():
-    from ngsolve import BND
-    return BND
 
 
 def effective_maxh(scene) -> float:

@@ -39,6 +39,13 @@ def _positive(kind: str, **values: float) -> None:
             raise GeometryError(f"geometry.{name} = {v!r}: must be a positive number ({kind})")
 
 
+def _check_thickness(g, limit: float, limit_text: str, surface: str) -> None:
+    """The inner surface exists: h < limit (twice the smallest middle radius or semi-axis)."""
+    if g.h >= limit:
+        raise GeometryError(f"geometry.h = {g.h!r}: the inner {surface} degenerates "
+                            f"(h must be < {limit_text} = {limit!r})")
+
+
 @dataclass(frozen=True)
 class EllipsoidGeometry:
     """Hollow ellipsoid: middle semi-axes a (along z), b (x), c (y), thickness h (SPEC §2).
@@ -59,11 +66,7 @@ class EllipsoidGeometry:
         if self.half and self.slit:
             raise GeometryError("geometry.half = true with geometry.slit = true: the half ellipsoid "
                                 "(y >= 0) is already open along theta = 0; drop the slit")
-        smallest = min(self.a, self.b, self.c)
-        if self.h >= 2 * smallest:
-            raise GeometryError(
-                f"geometry.h = {self.h!r}: the inner ellipsoid degenerates "
-                f"(h must be < 2*min(a, b, c) = {2 * smallest!r})")
+        _check_thickness(self, 2 * min(self.a, self.b, self.c), "2*min(a, b, c)", "ellipsoid")
         _check_openings(self)
 
     @property
@@ -93,9 +96,7 @@ class SphereGeometry:
 
     def validate(self) -> None:
         _positive(self.kind, R=self.R, h=self.h)
-        if self.h >= 2 * self.R:
-            raise GeometryError(
-                f"geometry.h = {self.h!r}: the inner sphere degenerates (h must be < 2*R = {2 * self.R!r})")
+        _check_thickness(self, 2 * self.R, "2*R", "sphere")
 
 
 @dataclass(frozen=True)
@@ -109,9 +110,7 @@ class TorusGeometry:
 
     def validate(self) -> None:
         _positive(self.kind, R=self.R, r=self.r, h=self.h)
-        if self.h >= 2 * self.r:
-            raise GeometryError(
-                f"geometry.h = {self.h!r}: the inner torus degenerates (h must be < 2*r = {2 * self.r!r})")
+        _check_thickness(self, 2 * self.r, "2*r", "torus")
         if self.r + self.h / 2 >= self.R:
             raise GeometryError(
                 f"geometry.r = {self.r!r}: the outer torus self-intersects (r + h/2 = "
@@ -133,9 +132,7 @@ class ProlateGeometry:
         _positive(self.kind, a=self.a, b=self.b, h=self.h)
         if not self.a > self.b:
             raise GeometryError(f"geometry.a = {self.a!r}: a prolate shell needs a > b = {self.b!r}")
-        if self.h >= 2 * self.b:
-            raise GeometryError(
-                f"geometry.h = {self.h!r}: the inner spheroid degenerates (h must be < 2*b = {2 * self.b!r})")
+        _check_thickness(self, 2 * self.b, "2*b", "spheroid")
 
 
 @dataclass(frozen=True)
@@ -173,9 +170,7 @@ class BeanGeometry:
         _positive(self.kind, anterior=self.anterior, posterior=self.posterior, dorsal=self.dorsal,
                   ventral=self.ventral, lateral=self.lateral, h=self.h)
         smallest = min(self.anterior, self.posterior, self.dorsal, self.ventral, self.lateral)
-        if self.h >= 2 * smallest:
-            raise GeometryError(f"geometry.h = {self.h!r}: the inner surface degenerates "
-                                f"(h must be < 2 * the smallest semi-axis = {2 * smallest!r})")
+        _check_thickness(self, 2 * smallest, "2 * the smallest semi-axis", "surface")
         _check_openings(self)
 
     @property
@@ -204,8 +199,7 @@ class PatchGeometry:
 
     def validate(self) -> None:
         _positive(self.kind, a=self.a, b=self.b, c=self.c, h=self.h)
-        if self.h >= 2 * min(self.a, self.b, self.c):
-            raise GeometryError(f"geometry.h = {self.h!r}: the inner ellipsoid degenerates")
+        _check_thickness(self, 2 * min(self.a, self.b, self.c), "2*min(a, b, c)", "ellipsoid")
         if not -180.0 < self.theta_min < self.theta_max < 180.0 or self.theta_max - self.theta_min >= 180.0:
             raise GeometryError(
                 f"geometry.theta_min, theta_max = {self.theta_min!r}, {self.theta_max!r}: need "
