@@ -44,6 +44,13 @@ def table(summary: dict) -> str:
                                           f"{summary['mid_surface']['mean_drift_over_h']:.3e}"))
         rows.append(("normal angle max, mean [deg]",
                      f"{summary['normal_angle_deg']['max']:.3g}, {summary['normal_angle_deg']['mean']:.3g}"))
+    for key in ("ndof_mechanics", "completed", "final_load", "newton_iterations_total", "invagination_depth_um",
+                "invagination_depth_over_h", "posterior_tip_percent_el", "yolk_pressure_Pa",
+                "max_volume_rel_error", "max_penetration_um", "min_det_F"):
+        if key in summary:
+            rows.append((key, summary[key]))
+    if "error" in summary:
+        rows.append(("stopped", summary["error"]))
     for stage, seconds in summary["timings"].items():
         rows.append((f"time {stage} [s]", f"{seconds:.3f}"))
     width = max(len(k) for k, _ in rows)
@@ -72,7 +79,9 @@ def run(args) -> int:
     summary = results.summary()
     t0 = time.perf_counter()
     written = []
-    if results.mesh is not None and not args.no_files:
+    if results.morphogenesis is not None and not args.no_files:
+        written += write_morphogenesis(results, out)
+    elif results.mesh is not None and not args.no_files:
         from .viz import render, result_grid, write_vtu
 
         grid = result_grid(results)
@@ -92,7 +101,47 @@ def run(args) -> int:
     (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
     print(table(summary))
     print(f"wrote {out / 'summary.json'}" + "".join(f", {p}" for p in written))
+    m = results.morphogenesis
+    if m is not None and m.error is not None:
+        print(f"workbench: error: {m.error}; the last converged state is in "
+              f"{m.error.state_path or '(not saved: --no-files)'}", file=sys.stderr)
+        return 3
     return 0
+
+
+def write_morphogenesis(results, out: Path) -> list:
+    """The load path as a ParaView series (steps/<scene>.pvd), PNG frames of the cross-section,
+    the furrow profile (VFI) and, if the path stopped early, the last converged state (.npz,
+    :func:`workbench.mechanics.load_state`)."""
+    import csv
+
+    from .viz import render_state, write_time_series
+
+    m = results.morphogenesis
+    scene = results.scene
+    written = [write_time_series(m, out / "steps", scene.name)]
+    states = m.path.states if m.path is not None else [m.error.last_converged]
+    count = min(len(states), max(scene.mechanics.frames, 1))
+    picks = sorted({round(i * (len(states) - 1) / max(count - 1, 1)) for i in range(count)})
+    z_cut = scene.active.center_z
+    for k in picks:
+        m.problem.restore(states[k])
+        png = out / f"{scene.name}_frame_{k:03d}.png"
+        render_state(m, png, z_cut=z_cut, scale=5.0,
+                     title=f"{scene.name}: load {states[k].load:.3f}, cut z = {z_cut:g}, displacement x5")
+        written.append(png)
+    m.problem.restore(states[-1])
+    if m.profile:
+        path = out / "furrow_profile.csv"
+        with path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(m.profile[0]))
+            writer.writeheader()
+            writer.writerows(m.profile)
+        written.append(path)
+    if m.error is not None:
+        written.append(m.error.last_converged.save(out / "last_converged.npz"))
+        m.error.state_path = str(written[-1])
+    return written
 
 
 def study(args) -> int:

@@ -26,3 +26,17 @@ class SolverError(WorkbenchError, RuntimeError):
     def __init__(self, message, history=()):
         super().__init__(message)
         self.history = list(history)
+
+
+class MechanicsError(SolverError):
+    """The load path stopped: Newton failed at the smallest allowed increment, or the elements
+    would invert. ``step`` and ``load`` name where; ``history`` is the per-step record so far;
+    ``last_converged`` is the last converged state (a :class:`~workbench.mechanics.State`) and
+    ``state_path`` where it was saved (None if not saved)."""
+
+    def __init__(self, message, history=(), step=None, load=None, last_converged=None):
+        super().__init__(message, history)
+        self.step = step
+        self.load = load
+        self.last_converged = last_converged
+        self.state_path = None

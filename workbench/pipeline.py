@@ -64,6 +64,8 @@ class Results:
     middle_surface: object = None
     basis: object = None
     deformations: object = None
+    active: object = None
+    morphogenesis: object = None
     slit_jump: dict | None = None
     timings: dict = field(default_factory=dict)
     cached: dict = field(default_factory=dict)
@@ -94,6 +96,10 @@ class Results:
             out["basis"] = self.basis.summary()
         if self.deformations is not None:
             out["deformations"] = self.deformations.summary()
+        if self.active is not None:
+            out["active"] = self.active.summary()
+        if self.morphogenesis is not None:
+            out.update(self.morphogenesis.summary())
         return out
 
 
@@ -114,14 +120,14 @@ def _slit_points(scene, count: int = 24):
     return np.stack([x, np.zeros_like(zs), zs], axis=1), g.h / 50
 
 
-def run_scene(scene, cache: StageCache | None = None) -> Results:
+def run_scene(scene, cache: StageCache | None = None, progress: bool = True) -> Results:
     """Compute ``scene.needs`` (closed under dependencies) through the stage cache."""
     from . import frames as frames_stage
     from . import potentials as potentials_stage
     from .geometry import mesh_scene
 
     cache = CACHE if cache is None else cache
-    needs = closure(scene.needs, scene.geometry)
+    needs = closure(scene.needs, scene.geometry, scene.active)
     res = Results(scene=scene)
     t_start = time.perf_counter()
     if not needs:
@@ -188,5 +194,19 @@ def run_scene(scene, cache: StageCache | None = None) -> Results:
             res.deformations.comparison = compare_with_analytic(
                 res.deformations, res.mesh.mesh, g, {k: [v] for k, v in res.deformations.amplitudes.items()})
             res.timings["comparison"] = time.perf_counter() - t0
+    if "active_strain" in needs:
+        from .active import active_strain
+        active_key = frame_key + (scene.active,)
+        res.active = stage("active_strain", active_key,
+                           lambda: active_strain(res.thickness_potential, res.frames, res.basis,
+                                                 res.potentials, scene), ("active_strain",))
+        res.active.targets = {name: scene.amplitude(name) for name in res.active.parameters}
+    if "morphogenesis" in needs:
+        from .morphogenesis import morphogenesis
+        key = active_key + (scene.mechanics, scene.amplitudes)
+        res.morphogenesis = stage("morphogenesis", key,
+                                  lambda: morphogenesis(res.mesh, res.active, scene, progress=progress,
+                                                        normal=res.frames.normal),
+                                  ("mechanics_build", "load_path"))
     res.timings["total"] = time.perf_counter() - t_start
     return res

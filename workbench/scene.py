@@ -355,6 +355,129 @@ class StudySpec:
                 raise SceneError(f"study.levels contains {lev!r}: levels are integers 0..5")
 
 
+ACTIVE_KINDS = ("vfi", "gbe")
+ACTIVE_FORMS = ("reduced", "full")
+# Table 1: angular width (deg, in V_theta about the ventral midline) and AP length (µm) of the
+# active regions
+ACTIVE_REGIONS = {"vfi": (50.0, 350.0), "gbe": (90.0, 200.0)}
+
+
+@dataclass(frozen=True)
+class ActiveSpec:
+    """The active strain Fa (SPEC §7). ``kind`` vfi | gbe; ``form`` reduced (Sect. 5.2:
+    Fa_VFI = I + alpha_ac V3 V1(x)V1, Fa_GBE = I + alpha_theta V1(x)V1 + alpha_z V2(x)V2, times the
+    indicator) or full (Eqs. 41-44 through the electric coordinates, needs a slit shell with open
+    poles). The region is centred on the ventral midline (theta = 180 deg from the slit side x > 0)
+    at z = ``center_z``; ``width_deg`` and ``length`` default (0) to Table 1; its edges are smoothed
+    over ``edge_deg`` and ``edge_length``. The cell function m of the full VFI form has period
+    ``cell_width_deg`` and ``cell_contrast`` in [0, 1) (0: a uniform wedge). Amplitudes (the load
+    path's end values) are read from [amplitudes]: alpha_ac (VFI; 1/µm reduced, rad full),
+    alpha_theta and alpha_z (GBE)."""
+
+    kind: str = "vfi"
+    form: str = "reduced"
+    width_deg: float = 0.0
+    length: float = 0.0
+    center_z: float = 0.0
+    edge_deg: float = 6.0
+    edge_length: float = 20.0
+    cell_width_deg: float = 10.0
+    cell_contrast: float = 0.5
+
+    @property
+    def region(self) -> tuple[float, float]:
+        """(angular width in degrees, AP length in µm) with the Table 1 defaults filled in."""
+        width, length = ACTIVE_REGIONS[self.kind]
+        return (self.width_deg or width, self.length or length)
+
+    def validate(self) -> None:
+        if self.kind not in ACTIVE_KINDS:
+            raise SceneError(f"active.kind = {self.kind!r}: must be one of {', '.join(ACTIVE_KINDS)}")
+        if self.form not in ACTIVE_FORMS:
+            raise SceneError(f"active.form = {self.form!r}: must be one of {', '.join(ACTIVE_FORMS)}")
+        if not 0 <= self.width_deg < 360:
+            raise SceneError(f"active.width_deg = {self.width_deg!r}: must be in [0, 360) (0: Table 1)")
+        if not self.length >= 0:
+            raise SceneError(f"active.length = {self.length!r}: must be >= 0 (0: Table 1)")
+        for key in ("edge_deg", "edge_length", "cell_width_deg"):
+            if not getattr(self, key) > 0:
+                raise SceneError(f"active.{key} = {getattr(self, key)!r}: must be positive")
+        if not 0 <= self.cell_contrast < 1:
+            raise SceneError(f"active.cell_contrast = {self.cell_contrast!r}: must be in [0, 1)")
+
+
+MATERIALS = ("svk", "neo_hookean")
+FORMULATIONS = ("displacement", "mixed")
+ROTATION_FIXES = ("auto", "none", "z")
+
+
+@dataclass(frozen=True)
+class MechanicsSpec:
+    """Nonlinear elasticity with F = Fm Fa (SPEC §7, Eqs. 39-40). ``material`` svk (default,
+    Table 1: E = 100 Pa, nu = 0.45) or neo_hookean; ``formulation`` displacement or mixed (u-p,
+    Taylor-Hood: pressure one order lower, for nu -> 0.5). ``contact``: frictionless penalty
+    contact of the outer surface with the vitelline membrane (the initial outer surface), ``penalty``
+    in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 1e-3 h).
+    ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
+    pressure). ``fix_rotation``: z removes the rotation about the AP axis (auto: on shells of
+    revolution). Load path: ``steps`` equal increments of the amplitudes, halved on failure down to
+    ``min_step``; Newton stops when |du . r| < ``newton_tol`` E |Omega|."""
+
+    material: str = "svk"
+    E: float = 100.0
+    nu: float = 0.45
+    formulation: str = "displacement"
+    order: int = 2
+    contact: bool = True
+    penalty: float = 0.0
+    contact_tolerance: float = 0.0
+    volume: bool = True
+    fix_rotation: str = "auto"
+    steps: int = 8
+    min_step: float = 1.0 / 256
+    newton_tol: float = 1e-16
+    newton_maxit: int = 25
+    frames: int = 4
+
+    @property
+    def lame(self) -> tuple[float, float]:
+        """(lambda, mu) from (E, nu)."""
+        lam = self.E * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
+        return lam, self.E / (2 * (1 + self.nu))
+
+    def validate(self) -> None:
+        if self.material not in MATERIALS:
+            raise SceneError(f"mechanics.material = {self.material!r}: must be one of {', '.join(MATERIALS)}")
+        if self.formulation not in FORMULATIONS:
+            raise SceneError(f"mechanics.formulation = {self.formulation!r}: must be one of "
+                             f"{', '.join(FORMULATIONS)}")
+        if not self.E > 0 or not math.isfinite(self.E):
+            raise SceneError(f"mechanics.E = {self.E!r}: Young's modulus must be a positive number (Pa)")
+        if not -1 < self.nu < 0.5:
+            raise SceneError(f"mechanics.nu = {self.nu!r}: Poisson's ratio must be in (-1, 0.5); "
+                             "for nu -> 0.5 use formulation = 'mixed' with nu = 0.499...")
+        if not 1 <= self.order <= 4:
+            raise SceneError(f"mechanics.order = {self.order!r}: must be 1..4")
+        if self.formulation == "mixed" and self.order < 2:
+            raise SceneError("mechanics.order = 1 with formulation = 'mixed': Taylor-Hood needs order >= 2")
+        if not self.penalty >= 0 or not self.contact_tolerance >= 0:
+            raise SceneError(f"mechanics.penalty = {self.penalty!r}, contact_tolerance = "
+                             f"{self.contact_tolerance!r}: must be >= 0 (0: the default)")
+        if self.fix_rotation not in ROTATION_FIXES:
+            raise SceneError(f"mechanics.fix_rotation = {self.fix_rotation!r}: must be one of "
+                             f"{', '.join(ROTATION_FIXES)}")
+        if not 1 <= self.steps <= 1000:
+            raise SceneError(f"mechanics.steps = {self.steps!r}: must be 1..1000")
+        if not 0 < self.min_step <= 1:
+            raise SceneError(f"mechanics.min_step = {self.min_step!r}: must be in (0, 1]")
+        if not 0 < self.newton_tol < 1e-3:
+            raise SceneError(f"mechanics.newton_tol = {self.newton_tol!r}: must be in (0, 1e-3)")
+        if not 2 <= self.newton_maxit <= 200:
+            raise SceneError(f"mechanics.newton_maxit = {self.newton_maxit!r}: must be 2..200")
+        if not 0 <= self.frames <= 100:
+            raise SceneError(f"mechanics.frames = {self.frames!r}: must be 0..100")
+
+
 # stage names a scene may ask for, with what each needs first ("basis" also needs the tangential
 # potentials of its geometry: see Scene.validate)
 STAGES = {
@@ -367,6 +490,8 @@ STAGES = {
     "middle_surface": ("thickness_potential", "frames"),
     "basis": ("thickness_potential",),
     "elementary_deformations": ("thickness_potential", "frames"),
+    "active_strain": ("thickness_potential", "frames"),
+    "morphogenesis": ("active_strain",),
 }
 FACE_PAIR_KINDS = ("patch", "slab")
 
@@ -396,6 +521,8 @@ class Scene:
     viz: VizSpec = field(default_factory=VizSpec)
     amplitudes: tuple[tuple[str, float], ...] = ()
     study: StudySpec = field(default_factory=StudySpec)
+    active: ActiveSpec = field(default_factory=ActiveSpec)
+    mechanics: MechanicsSpec = field(default_factory=MechanicsSpec)
 
     @property
     def kind(self) -> str:
@@ -426,7 +553,12 @@ class Scene:
                                                  "poles, or a face-pair geometry)"),
             "frames": (g.kind != "annulus", "a 3D geometry"),
             "elementary_deformations": (g.kind in ("ellipsoid", "bean"), "an ellipsoid or bean shell"),
+            "active_strain": (g.kind in ("ellipsoid", "bean") and not getattr(g, "half", False),
+                              "an ellipsoid or bean shell (the vitelline membrane is their outer surface)"),
         }
+        if "active_strain" in self.needs and self.active.form == "full" and not basis_potentials(g):
+            raise SceneError(f"active.form = 'full' needs the electric coordinates (V_theta, V_z): "
+                             f"a slit shell with open poles (geometry.slit = true, pole_cut < 1); {g} has none")
         for stage in self.needs:
             if stage in requires and not requires[stage][0]:
                 raise SceneError(f"needs: {stage!r} requires {requires[stage][1]}; "
@@ -435,19 +567,52 @@ class Scene:
             if not math.isfinite(value):
                 raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")
         self.geometry.validate()
-        for part in (self.mesh, self.solver, self.frames, self.viz, self.study):
+        for part in (self.mesh, self.solver, self.frames, self.viz, self.study, self.active, self.mechanics):
             part.validate()
+        if "active_strain" in self.needs:
+            _check_active_amplitudes(self)
 
     def to_dict(self) -> dict:
         """Plain data that :func:`scene_from_dict` turns back into this scene."""
         out = {"name": self.name, "kind": self.kind, "order": self.order, "needs": list(self.needs)}
-        for key in ("geometry", "mesh", "solver", "frames", "viz", "study"):
+        for key in ("geometry", "mesh", "solver", "frames", "viz", "study", "active", "mechanics"):
             out[key] = dataclasses.asdict(getattr(self, key))
         out["amplitudes"] = dict(self.amplitudes)
         return out
 
 
-def closure(needs, geometry=None) -> tuple[str, ...]:
+ACTIVE_AMPLITUDES = {"vfi": ("alpha_ac",), "gbe": ("alpha_theta", "alpha_z")}
+
+
+def _check_active_amplitudes(scene) -> None:
+    """The amplitudes of the active strain exist and keep Fa invertible at the end of the load path
+    (checked before any meshing or solve): reduced VFI det Fa = 1 + alpha_ac V3 with |V3| <= h/2;
+    full VFI d(theta_bar)/d(theta) = 1 + alpha_ac (2 V3/h) m' with max |m'| = 1 + cell_contrast;
+    GBE det Fa = (1 + alpha_theta)(1 + alpha_z) in the region."""
+    a = scene.active
+    allowed = ACTIVE_AMPLITUDES[a.kind] + ("alpha_el", "alpha_ben")
+    for name, _ in scene.amplitudes:
+        if name not in allowed:
+            raise SceneError(f"amplitudes.{name}: not an amplitude of active.kind = {a.kind!r} "
+                             f"(known: {', '.join(ACTIVE_AMPLITUDES[a.kind])})")
+    if a.kind == "vfi":
+        alpha = scene.amplitude("alpha_ac")
+        if a.form == "reduced":
+            limit, text = 2.0 / scene.geometry.h, "2/h"
+        else:
+            limit, text = 1.0 / (1.0 + a.cell_contrast), "1/(1 + cell_contrast)"
+        if not abs(alpha) < limit:
+            raise SceneError(f"amplitudes.alpha_ac = {alpha!r}: inverts the active strain (det Fa <= 0 "
+                             f"on the apical or basal surface); |alpha_ac| must be < {text} = {limit:.6g}")
+    else:
+        for name in ("alpha_theta", "alpha_z"):
+            alpha = scene.amplitude(name)
+            if not alpha > -1:
+                raise SceneError(f"amplitudes.{name} = {alpha!r}: 1 + {name} must be > 0 "
+                                 "(a stretch of the germ band cannot be negative)")
+
+
+def closure(needs, geometry=None, active=None) -> tuple[str, ...]:
     """``needs`` plus every stage they depend on, in pipeline order."""
     wanted: set[str] = set()
 
@@ -457,6 +622,8 @@ def closure(needs, geometry=None) -> tuple[str, ...]:
             deps = STAGES[stage]
             if stage == "basis" and geometry is not None:
                 deps = deps + basis_potentials(geometry)
+            if stage == "active_strain" and active is not None and active.form == "full":
+                deps = deps + ("basis",)
             for dep in deps:
                 add(dep)
 
@@ -516,7 +683,7 @@ def _build(cls, section: str, data: Any):
 
 
 TOP_KEYS = ("name", "kind", "order", "needs", "geometry", "mesh", "solver", "frames", "viz", "amplitudes",
-            "study")
+            "study", "active", "mechanics")
 
 
 def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
@@ -544,7 +711,8 @@ def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
     scene = Scene(
         geometry=geometry,
         order=order,
-        needs=closure(needs, geometry) if all(s in STAGES for s in needs) else tuple(needs),
+        needs=(closure(needs, geometry, _build(ActiveSpec, "active", data.get("active", {})))
+               if all(s in STAGES for s in needs) else tuple(needs)),
         name=scene_name,
         mesh=_build(MeshSpec, "mesh", data.get("mesh", {})),
         solver=_build(SolverSpec, "solver", data.get("solver", {})),
@@ -552,6 +720,8 @@ def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
         viz=_build(VizSpec, "viz", data.get("viz", {})),
         amplitudes=tuple(amps),
         study=_build(StudySpec, "study", data.get("study", {})),
+        active=_build(ActiveSpec, "active", data.get("active", {})),
+        mechanics=_build(MechanicsSpec, "mechanics", data.get("mechanics", {})),
     )
     scene.validate()
     return scene

@@ -144,3 +144,59 @@ def render_isolines(grid, scalars: str, path=None, levels: int = 16, window_size
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
     return image
+
+
+def morphogenesis_fields(result) -> dict:
+    """Fields of the current state of a :class:`~workbench.morphogenesis.Morphogenesis`: u, its
+    tangential part (the flow field of GBE), det F, the indicator chi."""
+    from ngsolve import Det, Grad, Id, InnerProduct
+    problem = result.problem
+    u = problem.displacement
+    fields = {"u": u, "det_F": Det(Id(3) + Grad(u)), "indicator": result.active.indicator}
+    normal = problem.fields.get("n0")
+    if normal is not None:
+        fields["u_tangential"] = u - InnerProduct(u, normal) * normal
+    return fields
+
+
+def write_time_series(result, folder, name: str, subdivision: int = 1) -> Path:
+    """One VTU per converged step (``folder/name_NNN.vtu``) and the ParaView collection
+    ``folder/name.pvd`` (time = load factor). The problem is left in its last state."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    problem = result.problem
+    states = result.path.states if result.path is not None else [result.error.last_converged]
+    entries = []
+    for k, state in enumerate(states):
+        problem.restore(state)
+        grid = to_pyvista(problem.mesh, morphogenesis_fields(result), subdivision)
+        vtu = folder / f"{name}_{k:03d}.vtu"
+        grid.save(str(vtu))
+        entries.append(f'    <DataSet timestep="{state.load:.6g}" part="0" file="{vtu.name}"/>')
+    pvd = folder / f"{name}.pvd"
+    pvd.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                   + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
+    return pvd
+
+
+def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, window_size=(1000, 800),
+                 title: str | None = None, scale: float = 1.0):
+    """The deformed shell (displacement x ``scale``) cut by the plane z = ``z_cut`` and seen along
+    -z (the furrow's cross-section), coloured by |u|. Returns the image; writes ``path`` if given."""
+    pv = _pyvista()
+    grid = to_pyvista(result.problem.mesh, {"u": result.problem.displacement}, subdivision)
+    grid.point_data["|u|"] = np.linalg.norm(grid.point_data["u"], axis=1)
+    warped = grid.warp_by_vector("u", factor=scale)
+    shown = warped.clip(normal=(0, 0, 1), origin=(0, 0, z_cut), invert=True)
+    if shown.n_points == 0:
+        shown = warped
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    plotter.set_background("white")
+    plotter.add_mesh(shown.extract_surface(algorithm="dataset_surface"), scalars="|u|", cmap="magma",
+                     scalar_bar_args={"title": "|u| [µm]", "color": "black"})
+    if title:
+        plotter.add_text(title, font_size=10, color="black")
+    plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
+    image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
+    plotter.close()
+    return image

@@ -1,0 +1,508 @@
+"""Stage 4b: nonlinear elasticity with an active strain, F = Fm Fa (SPEC §7, Eqs. 39-40).
+
+Minimize  Pi(u) = int det(Fa) W(F Fa^-1) dV  over the displacement u (vector H1 on the curved mesh)
+under
+- frictionless contact with the vitelline membrane, the initial outer surface: penalty
+  (kappa/2) int_outer max(g, 0)^2 dA with g = (phi(X + u) - phi(X)) / |grad phi(X + u)|, phi the
+  level set of the outer surface (ellipsoid or bean pieces); the tangent keeps the penalty on
+  where g = 0, so the untouched start is not singular;
+- a constant volume enclosed by the inner surface, V(u) = int_inner (X + u)_x (cof(I + grad_s u) N)_x dA
+  (Nanson's formula; only the surface gradient enters), with a multiplier lambda: the yolk
+  pressure is -lambda. On shells opened at the poles the polar faces slide in their planes
+  (u_z = 0), so the caps that close the yolk stay flat and add nothing to the x-flux;
+- optionally zero mean rotation about the AP axis, int (X ^ u)_z dV = 0 (a multiplier).
+
+The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), the
+Hessian by NGSolve's symbolic differentiation, solved by UMFPACK (indefinite). Load stepping on
+the amplitudes with a predictor from the last two converged states and automatic halving.
+``build_problem(mesh, active, scene) -> Problem``; ``solve_load_path(problem, active, spec) -> LoadPath``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MechanicsError
+
+# extra quadrature order of the volume functional on the curved inner surface (measured on the bean,
+# P2: the default rule and a +6 rule differ by 2e-7 in V; +2 brings it to the level of the geometry)
+VOLUME_BONUS_ORDER = 2
+# default contact penalty in units of E/h (Pa/µm): penetration ~ p_contact h / (100 E), ~ 4e-4 h at
+# the contact pressures of the VFI scenes (benchmarks/stability.py sweeps 1 ... 1e4 E/h)
+DEFAULT_PENALTY = 100.0
+# half-width of the contact stiffness ramp, in units of h (see contact_energy)
+CONTACT_RAMP = 1e-4
+# halvings of a Newton update while the residual norm grows
+MAX_DAMPING = 4
+
+
+# ---------------------------------------------------------------------------------------------
+# materials
+
+
+def green_lagrange(F):
+    from ngsolve import Id
+    return 0.5 * (F.trans * F - Id(3))
+
+
+def energy_density(F, material: str, lam: float, mu: float):
+    """W(F): Saint-Venant-Kirchhoff lambda/2 tr(E)^2 + mu tr(E^2), or compressible neo-Hookean
+    mu/2 (tr C - 3) - mu ln J + lambda/2 (ln J)^2."""
+    from ngsolve import Det, InnerProduct, Trace, log
+    if material == "svk":
+        E = green_lagrange(F)
+        return lam / 2 * Trace(E) ** 2 + mu * InnerProduct(E, E)
+    J = Det(F)
+    return mu / 2 * (InnerProduct(F, F) - 3) - mu * log(J) + lam / 2 * log(J) ** 2
+
+
+def mixed_energy_density(F, p, material: str, lam: float, mu: float):
+    """W(F, p) = W_0(F) + p theta(F) - p^2/(2 lambda) with theta = tr E (SVK) or ln J (neo-Hookean):
+    eliminating p (p = lambda theta) gives back W of :func:`energy_density` exactly, and the form
+    stays stable as lambda -> infinity (nu -> 1/2)."""
+    from ngsolve import Det, InnerProduct, Trace, log
+    if material == "svk":
+        E = green_lagrange(F)
+        return mu * InnerProduct(E, E) + p * Trace(E) - p ** 2 / (2 * lam)
+    J = Det(F)
+    return mu / 2 * (InnerProduct(F, F) - 3) - mu * log(J) + p * log(J) - p ** 2 / (2 * lam)
+
+
+def stress_pk1(F, material: str, lam: float, mu: float):
+    """First Piola-Kirchhoff stress dW/dF (closed form, for the patch test and drawing)."""
+    from ngsolve import Det, Id, Inv, Trace, log
+    if material == "svk":
+        E = green_lagrange(F)
+        return F * (lam * Trace(E) * Id(3) + 2 * mu * E)
+    J = Det(F)
+    return mu * (F - Inv(F).trans) + lam * log(J) * Inv(F).trans
+
+
+# ---------------------------------------------------------------------------------------------
+# the vitelline membrane
+
+
+def membrane_level_set(geometry, X):
+    """phi(X) = sqrt((x/B)^2 + (y/C)^2 + (z/A)^2) of the outer surface (1 on it, > 1 outside) and
+    grad phi; the bean's semi-axes switch with the signs of x and z (C1 pieces)."""
+    from ngsolve import CF, IfPos, sqrt
+    g = geometry
+    d = g.h / 2
+    if g.kind == "bean":
+        A = IfPos(X[2], g.anterior + d, g.posterior + d)
+        B = IfPos(X[0], g.dorsal + d, g.ventral + d)
+        C = g.lateral + d
+    else:
+        A, B, C = g.a + d, g.b + d, g.c + d
+    phi = sqrt((X[0] / B) ** 2 + (X[1] / C) ** 2 + (X[2] / A) ** 2)
+    grad_phi = CF((X[0] / B ** 2, X[1] / C ** 2, X[2] / A ** 2)) / phi
+    return phi, grad_phi
+
+
+def membrane_semi_axes(geometry, x_sign: float, z_sign: float):
+    """(A along z, B along x, C along y) of the outer surface piece containing the sign pattern."""
+    g = geometry
+    d = g.h / 2
+    if g.kind == "bean":
+        return ((g.anterior if z_sign > 0 else g.posterior) + d,
+                (g.dorsal if x_sign > 0 else g.ventral) + d, g.lateral + d)
+    return g.a + d, g.b + d, g.c + d
+
+
+def outer_surface_point(geometry, theta: float, z0: float, inset: float = 0.0):
+    """The point of the outer surface at angle theta about z (theta = pi: ventral midline) and height
+    z0, moved ``inset`` inward along the radial line; with the unit outward normal."""
+    c, s = math.cos(theta), math.sin(theta)
+    A, B, C = membrane_semi_axes(geometry, c, z0)
+    rho = math.sqrt(max(1 - (z0 / A) ** 2, 0.0)) / math.sqrt((c / B) ** 2 + (s / C) ** 2)
+    p = np.array([rho * c, rho * s, z0])
+    n = np.array([p[0] / B ** 2, p[1] / C ** 2, p[2] / A ** 2])
+    n /= np.linalg.norm(n)
+    return p - inset * n, n
+
+
+def contact_energy(gap, penalty: float, ramp: float):
+    """psi(g) with psi'' = penalty * clamp((g + ramp) / (2 ramp), 0, 1): the penalty
+    penalty/2 max(g, 0)^2 with its stiffness switched on over |g| < ramp instead of at g = 0.
+    The plain penalty's jump of psi'' at g = 0 makes the contact set chatter between Newton
+    iterations (measured: no convergence at any increment on the VFI bean); with the ramp the
+    tangent is continuous, is stiff at the untouched start (psi''(0) = penalty/2, so the rigid
+    translations are held) and the force at zero gap is only penalty * ramp / 4. Above g = ramp
+    the force is penalty * g, the plain penalty's."""
+    from ngsolve import IfPos
+    s = gap + ramp
+    cubic = penalty * s ** 3 / (12 * ramp)
+    quadratic = penalty * (s * s / 2 - ramp * s + 2 * ramp * ramp / 3)
+    return IfPos(s, IfPos(s - 2 * ramp, quadratic, cubic), 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# the problem
+
+
+@dataclass
+class State:
+    """A converged state: the coefficient vector, the load factor, the amplitudes."""
+
+    vector: np.ndarray
+    load: float
+    amplitudes: dict
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, vector=self.vector, load=self.load, amplitudes=json.dumps(self.amplitudes))
+        return path
+
+
+def load_state(path) -> State:
+    """Read a :class:`State` written by :meth:`State.save` (e.g. the last converged state of a
+    failed load path); ``problem.restore(state)`` puts it back."""
+    data = np.load(path, allow_pickle=False)
+    return State(vector=data["vector"], load=float(data["load"]),
+                 amplitudes=json.loads(str(data["amplitudes"])))
+
+
+@dataclass
+class Problem:
+    mesh: object
+    fes: object
+    w: object
+    form: object
+    spec: object
+    geometry: object
+    active: object
+    fields: dict
+    V0: float
+    volume_sign: float
+    reference_volume: float
+    has_volume: bool
+    has_contact: bool
+    penalty: float
+    contact_tolerance: float
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def displacement(self):
+        return self.w.components[0] if self.fields["compound"] else self.w
+
+    def state(self, load: float) -> State:
+        return State(vector=np.array(self.w.vec.FV().NumPy(), copy=True), load=load,
+                     amplitudes=self.active.amplitudes())
+
+    def restore(self, state: State) -> None:
+        self.w.vec.FV().NumPy()[:] = state.vector
+        self.active.set_load(state.load)
+
+    def multiplier(self, name: str) -> float:
+        index = self.fields["components"].get(name)
+        if index is None:
+            return float("nan")
+        return float(self.w.components[index].vec[0])
+
+
+def _rotation_fixed(scene) -> bool:
+    fix = scene.mechanics.fix_rotation
+    if fix == "auto":
+        g = scene.geometry
+        return g.kind == "ellipsoid" and g.b == g.c  # a shell of revolution spins freely in its membrane
+    return fix == "z"
+
+
+def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool | None = None,
+                  rigid: str | None = None) -> Problem:
+    """The Lagrangian of the module docstring on ``mesh`` with the active strain ``active``.
+    ``contact``/``volume`` default to the scene's mechanics switches; ``rigid = 'all'`` removes all
+    six rigid modes by multipliers (an unconstrained body: the patch test)."""
+    from ngsolve import (CF, BilinearForm, Det, GridFunction, Grad, H1, Id, IfPos, Integrate, Inv,
+                         NumberSpace, Norm, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+    from .potentials import rx
+
+    t0 = time.perf_counter()
+    spec = scene.mechanics
+    g = scene.geometry
+    lam, mu = spec.lame
+    contact = spec.contact if contact is None else contact
+    volume = spec.volume if volume is None else volume
+    boundaries = set(mesh.GetBoundaries())
+    poles = [b for b in ("pole-", "pole+") if b in boundaries]
+    X = CF((x, y, z))
+    u_space = VectorH1(mesh, order=spec.order, dirichletz="|".join(rx(b) for b in poles))
+    spaces = [u_space]
+    names = {}
+    if spec.formulation == "mixed":
+        names["pressure"] = len(spaces)
+        spaces.append(H1(mesh, order=spec.order - 1))
+    if volume:
+        names["volume"] = len(spaces)
+        spaces.append(NumberSpace(mesh))
+    rotations = []
+    if rigid == "all":
+        rotations = ["tx", "ty", "tz", "rx", "ry", "rz"]
+    elif _rotation_fixed(scene):
+        rotations = ["rz"]
+    for r in rotations:
+        names[r] = len(spaces)
+        spaces.append(NumberSpace(mesh))
+    fes = spaces[0] if len(spaces) == 1 else spaces[0]
+    for s in spaces[1:]:
+        fes = fes * s
+    trial = fes.TrialFunction()
+    parts = trial if len(spaces) > 1 else (trial,)
+    u = parts[0]
+    Fa = active.Fa
+    F = Id(3) + Grad(u)
+    Fm = F * Inv(Fa)
+    if spec.formulation == "mixed":
+        W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
+    else:
+        W = energy_density(Fm, spec.material, lam, mu)
+    form = BilinearForm(fes, symmetric=False)
+    form += Variation((Det(Fa) * W).Compile() * dx)
+
+    penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
+    tolerance = spec.contact_tolerance or 1e-3 * g.h
+    if contact:
+        phi0, _ = membrane_level_set(g, X)
+        phi, grad_phi = membrane_level_set(g, X + u)
+        gap = (phi - phi0) / Norm(grad_phi)
+        form += Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
+    normal = specialcf.normal(3)
+    inner = mesh.Boundaries(rx("inner"))
+    area = Integrate(CF(1.0) * ds(definedon=inner), mesh)
+    sign = 1.0 if Integrate(x * normal[0] * ds(definedon=inner), mesh) > 0 else -1.0
+    # (the face normal's side is the mesher's choice: the sign makes V > 0)
+    Fs = Id(3) + Grad(u).Trace()
+    flux = sign * (X + u)[0] * (Det(Fs) * Inv(Fs).trans * normal)[0]
+    # V(u) is evaluated by a form of its own with the quadrature of the constraint, so the
+    # reported volume error is the one the multiplier controls (V0 = V(0) by the same rule)
+    volume_form = BilinearForm(fes)
+    volume_form += Variation(flux * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+    w = GridFunction(fes)
+    V0 = volume_form.Energy(w.vec)
+    if volume:
+        lam_v = parts[names["volume"]]
+        form += Variation((lam_v * (flux - V0 / area)) * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+    rigid_modes = {"tx": u[0], "ty": u[1], "tz": u[2],
+                   "rx": X[1] * u[2] - X[2] * u[1], "ry": X[2] * u[0] - X[0] * u[2], "rz": X[0] * u[1] - X[1] * u[0]}
+    for r in rotations:
+        form += Variation(parts[names[r]] * rigid_modes[r] * dx)
+    reference_volume = Integrate(CF(1.0) * dx, mesh)
+    fields = {"compound": len(spaces) > 1, "volume_form": volume_form, "components": names, "X": X, "normal": normal, "inner": inner, "lam": lam, "mu": mu,
+              "rotations": rotations, "poles": poles}
+    return Problem(mesh=mesh, fes=fes, w=w, form=form, spec=spec, geometry=g, active=active,
+                   fields=fields, V0=V0, volume_sign=sign, reference_volume=reference_volume,
+                   has_volume=volume, has_contact=contact, penalty=penalty, contact_tolerance=tolerance,
+                   timings={"build": time.perf_counter() - t0})
+
+
+# ---------------------------------------------------------------------------------------------
+# measurements of a state
+
+
+def enclosed_volume(problem) -> float:
+    """Volume enclosed by the deformed inner surface (and the flat polar caps), by the quadrature
+    of the constraint."""
+    return problem.fields["volume_form"].Energy(problem.w.vec)
+
+
+def contact_measures(problem) -> dict:
+    """Max penetration beyond the membrane (µm, at the boundary quadrature points of the outer
+    surface), contact area (reference µm^2 where g > -tolerance) and its fraction."""
+    from ngsolve import BND, CF, IfPos, Integrate, IntegrationRule, Norm, TRIG, ds
+    from .potentials import rx
+    g = problem.geometry
+    u = problem.displacement
+    X = problem.fields["X"]
+    phi0, _ = membrane_level_set(g, X)
+    phi, grad_phi = membrane_level_set(g, X + u)
+    gap = ((phi - phi0) / Norm(grad_phi)).Compile()
+    outer = problem.mesh.Boundaries(rx("outer"))
+    mask = np.array(outer.Mask(), dtype=bool)
+    rule = IntegrationRule(TRIG, 2 * problem.spec.order)
+    values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))
+    on_outer = mask[[el.index for el in problem.mesh.Elements(BND)]]
+    penetration = float(values[on_outer].max()) if on_outer.any() else 0.0
+    tol = problem.contact_tolerance
+    touching = Integrate(IfPos(gap + tol, 1.0, 0.0) * ds(definedon=outer), problem.mesh)
+    total = Integrate(CF(1.0) * ds(definedon=outer), problem.mesh)
+    return {"max_penetration_um": max(penetration, 0.0), "contact_area_um2": touching,
+            "contact_fraction": touching / total}
+
+
+def min_det(problem, cf=None) -> float:
+    """min det F at the quadrature points (order 2 spec.order) of every element."""
+    from ngsolve import Det, Grad, Id
+    from .sampling import evaluate_mapped, map_points
+    from .basis import quadrature_points
+    if cf is None:
+        cf = Det(Id(3) + Grad(problem.displacement))
+    mapped = map_points(problem.mesh, quadrature_points(2 * problem.spec.order - 1))
+    return float(np.min(evaluate_mapped(cf, mapped)))
+
+
+def elastic_energy(problem) -> float:
+    from ngsolve import Det, Grad, Id, Integrate, Inv, dx
+    spec = problem.spec
+    lam, mu = spec.lame
+    Fa = problem.active.Fa
+    Fm = (Id(3) + Grad(problem.displacement)) * Inv(Fa)
+    return Integrate((Det(Fa) * energy_density(Fm, spec.material, lam, mu)) * dx, problem.mesh)
+
+
+# ---------------------------------------------------------------------------------------------
+# Newton and the load path
+
+
+@dataclass
+class NewtonResult:
+    converged: bool
+    iterations: int
+    residuals: list
+    energy_norms: list
+    reason: str = ""
+
+
+def newton(problem, maxit: int, tol: float) -> NewtonResult:
+    """Newton on the stationarity of the Lagrangian. Stops when |du . r| < tol (an energy),
+    fails on a non-finite residual or after ``maxit`` iterations."""
+    from ngsolve import InnerProduct, Projector, TaskManager
+    w, form = problem.w, problem.form
+    free = problem.fes.FreeDofs()
+    proj = Projector(free, True)
+    r = w.vec.CreateVector()
+    du = w.vec.CreateVector()
+    trial = w.vec.CreateVector()
+    residuals, energies = [], []
+    for it in range(1, maxit + 1):
+        with TaskManager():
+            form.Apply(w.vec, r)
+            r.data = proj * r
+            rnorm = r.Norm()
+            if not math.isfinite(rnorm):
+                return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
+            form.AssembleLinearization(w.vec)
+            inverse = form.mat.Inverse(free, inverse="umfpack")
+            du.data = inverse * r
+        en = abs(InnerProduct(du, r))
+        residuals.append(rnorm)
+        energies.append(en)
+        if not math.isfinite(en):
+            return NewtonResult(False, it, residuals, energies, "non-finite Newton update")
+        w.vec.data -= du
+        if en < tol:
+            return NewtonResult(True, it, residuals, energies)
+        # damping on the residual norm (a merit function valid at a saddle point, unlike the
+        # energy): halve the update while |r| grows; near the solution the full step is taken
+        for _ in range(MAX_DAMPING):
+            with TaskManager():
+                form.Apply(w.vec, trial)
+                trial.data = proj * trial
+            trial_norm = trial.Norm()
+            if math.isfinite(trial_norm) and trial_norm < rnorm:
+                break
+            du.data *= 0.5
+            w.vec.data += du
+    return NewtonResult(False, maxit, residuals, energies, f"no convergence in {maxit} iterations")
+
+
+@dataclass
+class LoadPath:
+    steps: list
+    states: list
+    problem: object
+    timings: dict = field(default_factory=dict)
+
+
+def _progress(fraction: float, text: str, stream=sys.stderr) -> None:
+    bar = int(round(30 * fraction))
+    stream.write(f"[{'#' * bar}{'.' * (30 - bar)}] {100 * fraction:5.1f}% {text}\n")
+    stream.flush()
+
+
+def measure(problem) -> dict:
+    """The per-step quantities: energy, yolk pressure, volume error, contact, min det F."""
+    out = {"elastic_energy": elastic_energy(problem), "min_det_F": min_det(problem)}
+    if problem.has_volume:
+        V = enclosed_volume(problem)
+        out["volume_rel_error"] = abs(V - problem.V0) / problem.V0
+        out["yolk_pressure_Pa"] = -problem.multiplier("volume")
+    if problem.has_contact:
+        out.update(contact_measures(problem))
+    return out
+
+
+def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None) -> LoadPath:
+    """Ramp the amplitudes from 0 to their end values in ``steps`` equal increments (the scene's
+    mechanics.steps by default); a failed increment (no Newton convergence, a non-finite
+    residual, det F <= 0) is halved from the last converged state, down to mechanics.min_step.
+    ``extra(problem) -> dict`` adds quantities to each step's record.
+    Raises :class:`MechanicsError` (with the record and the last converged state) when the
+    increment falls below min_step."""
+    spec = problem.spec
+    steps = steps or spec.steps
+    tol = spec.newton_tol * spec.E * problem.reference_volume
+    t_start = time.perf_counter()
+    problem.active.set_load(0.0)
+    history = []
+    states = [problem.state(0.0)]
+    record0 = {"step": 0, "load": 0.0, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
+               "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0, **measure(problem)}
+    if extra:
+        record0.update(extra(problem))
+    history.append(record0)
+    load, increment, cutbacks = 0.0, 1.0 / steps, 0
+    while load < 1.0 - 1e-12:
+        target = min(1.0, load + increment)
+        t0 = time.perf_counter()
+        # predictor: extrapolate the last two converged states (a secant along the path)
+        if len(states) >= 2:
+            prev, last = states[-2], states[-1]
+            factor = (target - last.load) / (last.load - prev.load)
+            problem.w.vec.FV().NumPy()[:] = last.vector + factor * (last.vector - prev.vector)
+        problem.active.set_load(target)
+        result = newton(problem, spec.newton_maxit, tol)
+        reason = result.reason
+        record = None
+        if result.converged:
+            record = measure(problem)
+            if not record["min_det_F"] > 0:
+                result.converged = False
+                reason = f"an element inverted (min det F = {record['min_det_F']:.3g})"
+        if not result.converged:
+            problem.restore(states[-1])
+            increment /= 2
+            cutbacks += 1
+            if progress:
+                _progress(load, f"step {len(history)} load {target:.4f}: {reason}; halving to {increment:.4g}")
+            if increment < spec.min_step:
+                error = MechanicsError(
+                    f"load path stopped at step {len(history)} (load {target:.6g}, amplitudes "
+                    f"{ {k: target * v for k, v in problem.active.targets.items()} }): {reason}; the increment "
+                    f"fell below mechanics.min_step = {spec.min_step:g}; last converged load {load:.6g}",
+                    history=history, step=len(history), load=target, last_converged=states[-1])
+                error.newton = result
+                raise error
+            continue
+        load = target
+        states.append(problem.state(load))
+        record = {"step": len(history), "load": load, "amplitudes": problem.active.amplitudes(),
+                  "newton_iterations": result.iterations, "residuals": result.residuals,
+                  "energy_norms": result.energy_norms, "cutbacks": cutbacks,
+                  "wall_s": time.perf_counter() - t0, **record}
+        if extra:
+            record.update(extra(problem))
+        history.append(record)
+        cutbacks = 0
+        if progress:
+            _progress(load, f"step {record['step']} load {load:.4f}: {result.iterations} Newton its, "
+                            f"|r| {result.residuals[-1]:.2e}, min det F {record['min_det_F']:.4f}")
+        increment = min(1.0 / steps, 2 * increment)  # recover after a cut-back
+    return LoadPath(steps=history, states=states, problem=problem,
+                    timings={"load_path": time.perf_counter() - t_start})
