@@ -10,7 +10,7 @@ under
   (Nanson's formula; only the surface gradient enters), with a multiplier lambda: the yolk
   pressure is -lambda. On shells opened at the poles the polar faces slide in their planes
   (u_z = 0), so the caps that close the yolk stay flat and add nothing to the x-flux;
-- optionally zero mean rotation about the AP axis, int (X ^ u)_z dV = 0 (a multiplier).
+- optionally zero mean rotation about the AP axis, int (curl u)_z dV = 0 (a multiplier).
 
 The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), the
 Hessian by NGSolve's symbolic differentiation, solved by UMFPACK (indefinite). Load stepping on
@@ -36,6 +36,9 @@ VOLUME_BONUS_ORDER = 2
 # default contact penalty in units of E/h (Pa/µm): penetration ~ p_contact h / (100 E), ~ 4e-4 h at
 # the contact pressures of the VFI scenes (benchmarks/stability.py sweeps 1 ... 1e4 E/h)
 DEFAULT_PENALTY = 100.0
+# allowed penetration in units of h: the default penalty's measured maximum is 2.3e-3 h (GBE
+# ellipsoid, at the edges of the contact zone), so 5e-3 h leaves a factor 2
+DEFAULT_CONTACT_TOLERANCE = 5e-3
 # half-width of the contact stiffness ramp, in units of h (see contact_energy)
 CONTACT_RAMP = 1e-4
 # halvings of a Newton update while the residual norm grows
@@ -267,16 +270,18 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     form += Variation((Det(Fa) * W).Compile() * dx)
 
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
-    tolerance = spec.contact_tolerance or 1e-3 * g.h
+    tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
     if contact:
         phi0, _ = membrane_level_set(g, X)
         phi, grad_phi = membrane_level_set(g, X + u)
         gap = (phi - phi0) / Norm(grad_phi)
         form += Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
     normal = specialcf.normal(3)
+    if volume and "inner" not in boundaries:
+        raise ValueError(f"a volume constraint needs an 'inner' face; the mesh has {sorted(boundaries)}")
     inner = mesh.Boundaries(rx("inner"))
     area = Integrate(CF(1.0) * ds(definedon=inner), mesh)
-    sign = 1.0 if Integrate(x * normal[0] * ds(definedon=inner), mesh) > 0 else -1.0
+    sign = 1.0 if Integrate(x * normal[0] * ds(definedon=inner), mesh) >= 0 else -1.0
     # (the face normal's side is the mesher's choice: the sign makes V > 0)
     Fs = Id(3) + Grad(u).Trace()
     flux = sign * (X + u)[0] * (Det(Fs) * Inv(Fs).trans * normal)[0]
@@ -289,8 +294,11 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     if volume:
         lam_v = parts[names["volume"]]
         form += Variation((lam_v * (flux - V0 / area)) * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+    # rotations: the mean skew part of grad u (int curl u = 0), which a symmetric Fa's own
+    # u = (Fa - I) X satisfies, unlike int X ^ u = 0
+    G = Grad(u)
     rigid_modes = {"tx": u[0], "ty": u[1], "tz": u[2],
-                   "rx": X[1] * u[2] - X[2] * u[1], "ry": X[2] * u[0] - X[0] * u[2], "rz": X[0] * u[1] - X[1] * u[0]}
+                   "rx": G[2, 1] - G[1, 2], "ry": G[0, 2] - G[2, 0], "rz": G[1, 0] - G[0, 1]}
     for r in rotations:
         form += Variation(parts[names[r]] * rigid_modes[r] * dx)
     reference_volume = Integrate(CF(1.0) * dx, mesh)

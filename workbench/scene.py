@@ -417,7 +417,7 @@ class MechanicsSpec:
     Table 1: E = 100 Pa, nu = 0.45) or neo_hookean; ``formulation`` displacement or mixed (u-p,
     Taylor-Hood: pressure one order lower, for nu -> 0.5). ``contact``: frictionless penalty
     contact of the outer surface with the vitelline membrane (the initial outer surface), ``penalty``
-    in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 1e-3 h).
+    in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 5e-3 h).
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
     pressure). ``fix_rotation``: z removes the rotation about the AP axis (auto: on shells of
     revolution). Load path: ``steps`` equal increments of the amplitudes, halved on failure down to
