@@ -277,6 +277,90 @@ display(Image(filename=str(out / "fig5.png")))"""),
 ]
 
 
+MORPHOGENESIS = [
+    new_markdown_cell("""# 06 · Morphogenesis: ventral furrow invagination on the bean embryo
+
+Allena & Aubry (2011), Sect. 5 and SPEC §7: an active strain Fa (here the reduced VFI form
+Fa = I + chi alpha_ac V3 V1(x)V1 on the ventral side) drives a nonlinear SVK shell, F = Fm Fa, in
+frictionless contact with the vitelline membrane and around a yolk of constant volume. The
+amplitude is ramped in load steps (Newton, automatic cut-back).
+
+1. Run the load path and read its per-step record.
+2. Scrub through the converged steps with a slider (nothing is re-solved).
+3. Change the amplitude or the thickness: the mechanics re-runs from the cached potentials."""),
+    new_code_cell("""import os, tempfile
+from pathlib import Path
+import matplotlib.pyplot as plt
+from IPython.display import Image, display
+import ipywidgets as widgets
+from workbench import load_scene
+from workbench.pipeline import run_scene, CACHE
+from workbench.cli import table
+from workbench import viz
+
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+base = ["mechanics.steps=2"] if SMALL else []
+scene = load_scene(Path("..") / "geometries" / "vfi_bean.toml", base)
+results = run_scene(scene)
+summary = results.summary()
+print(table(summary))"""),
+    new_code_cell("""steps = summary["steps"]
+fig, axes = plt.subplots(1, 3, figsize=(12, 3))
+load = [s["load"] for s in steps]
+axes[0].plot(load, [s["invagination_depth_um"] for s in steps], "o-"); axes[0].set_ylabel("depth [µm]")
+axes[1].plot(load, [s["yolk_pressure_Pa"] for s in steps], "o-"); axes[1].set_ylabel("yolk pressure [Pa]")
+axes[2].plot(load, [s["newton_iterations"] for s in steps], "o-"); axes[2].set_ylabel("Newton iterations")
+for ax in axes:
+    ax.set_xlabel("load factor")
+out = Path(tempfile.mkdtemp())
+fig.savefig(out / "record.png", dpi=90, bbox_inches="tight"); plt.close(fig)
+display(Image(filename=str(out / "record.png")))"""),
+    new_markdown_cell("""## Scrub through the load path
+The slider restores a converged state (a stored coefficient vector) and redraws the cross-section
+z = 0, the displacement magnified five times."""),
+    new_code_cell("""m = results.morphogenesis
+states = m.path.states
+picture = widgets.Image(format="png")
+step = widgets.IntSlider(value=len(states) - 1, min=0, max=len(states) - 1, description="step")
+
+def show_step(change=None):
+    m.problem.restore(states[step.value])
+    viz.render_state(m, out / "state.png", scale=5.0, window_size=(700, 560),
+                     title=f"step {step.value}, load {states[step.value].load:.2f}")
+    picture.value = (out / "state.png").read_bytes()
+
+step.observe(show_step, names="value")
+show_step()
+computed = dict(CACHE.computed)
+step.value = 0
+assert dict(CACHE.computed) == computed  # scrubbing solves nothing
+widgets.VBox([step, picture])"""),
+    new_markdown_cell("""## Amplitude and thickness
+Changing alpha_ac re-runs the load path on the cached mesh and V3; changing h re-meshes and
+re-solves V3 once per new value (then it is cached too)."""),
+    new_code_cell("""alpha = widgets.FloatSlider(value=scene.amplitude("alpha_ac"), min=-0.035, max=0.0, step=0.005,
+                            description="alpha_ac")
+thickness = widgets.FloatSlider(value=scene.geometry.h, min=10.0, max=20.0, step=2.5, description="h")
+report = widgets.Output()
+
+def rerun(change=None):
+    s = load_scene(Path("..") / "geometries" / "vfi_bean.toml",
+                   base + [f"amplitudes.alpha_ac={alpha.value}", f"geometry.h={thickness.value}"])
+    r = run_scene(s, progress=False).summary()
+    with report:
+        print(f"alpha_ac = {alpha.value:+.3f}/µm, h = {thickness.value:g} µm: depth "
+              f"{r['invagination_depth_um']:.3f} µm, yolk pressure {r['yolk_pressure_Pa']:.3f} Pa, "
+              f"V3 cached: {r['cached'].get('thickness_potential')}")
+
+for w in (alpha, thickness):
+    w.observe(rerun, names="value")
+solved_before = CACHE.computed["thickness_potential"]
+alpha.value = -0.02
+assert CACHE.computed["thickness_potential"] == solved_before  # the amplitude re-used V3
+widgets.VBox([alpha, thickness, report])"""),
+]
+
+
 def write(name, cells):
     nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                             "language": "python"}})
@@ -289,3 +373,4 @@ if __name__ == "__main__":
     write("03_elementary_deformations.ipynb", DEFORMATIONS)
     write("04_convergence.ipynb", CONVERGENCE)
     write("05_sweeps.ipynb", SWEEPS)
+    write("06_morphogenesis.ipynb", MORPHOGENESIS)

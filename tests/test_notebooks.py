@@ -11,7 +11,7 @@ NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
 @pytest.mark.parametrize("name", ["01_thickness_potential.ipynb", "02_coordinates.ipynb",
                                   "03_elementary_deformations.ipynb", "04_convergence.ipynb",
-                                  "05_sweeps.ipynb"])
+                                  "05_sweeps.ipynb", "06_morphogenesis.ipynb"])
 def test_notebook_runs(name, monkeypatch):
     monkeypatch.setenv("WORKBENCH_NOTEBOOK_SMALL", "1")
     monkeypatch.setenv("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
