@@ -1,0 +1,101 @@
+"""Stability report of the morphogenesis stage (issue 5): one row per case, converged or not,
+Newton iterations, the quantity of interest, wall time. Base case: geometries/vfi_bean.toml
+(reduced VFI, SVK, contact, yolk volume) with 4 load steps; the default VFI load path's time and
+where it goes is the first row.
+
+    python benchmarks/stability.py            # all cases (~20 min on 2 cores)
+    python benchmarks/stability.py locking    # one group: default, locking, penalty, inversion,
+                                              # materials, thin, ellipsoid
+
+Prints a table and writes benchmarks/results/stability.json (one record per case).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+GEOMETRIES = HERE.parent / "geometries"
+
+BASE = ["mechanics.steps=4"]
+CASES = {
+    "default": [("vfi_bean default path (6 steps)", "vfi_bean", [])],
+    "locking": [(f"nu={nu} {form}", "vfi_bean", BASE + [f"mechanics.nu={nu}", f"mechanics.formulation='{form}'"])
+                for nu in (0.45, 0.49, 0.499) for form in ("displacement", "mixed")],
+    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + [f"mechanics.penalty={k * 100 / 15}"])
+                for k in (1, 10, 100, 1000, 10000)],
+    "inversion": [("alpha_ac -0.13 (det Fa -> 0.025)", "vfi_bean",
+                   ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.02"])],
+    "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean", BASE + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
+                  for mat in ("svk", "neo_hookean")],
+    "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean", BASE + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],
+    "ellipsoid": [("vfi_ellipsoid full form", "vfi_ellipsoid", BASE),
+                  ("gbe_bean reduced", "gbe_bean", BASE),
+                  ("gbe_ellipsoid full form", "gbe_ellipsoid", BASE)],
+}
+
+
+def run_case(label, scene_name, overrides):
+    from workbench.errors import WorkbenchError
+    from workbench.pipeline import StageCache, run_scene
+    from workbench.scene import load_scene
+
+    t0 = time.perf_counter()
+    row = {"case": label, "scene": scene_name, "overrides": overrides}
+    try:
+        scene = load_scene(GEOMETRIES / f"{scene_name}.toml", overrides)
+        results = run_scene(scene, cache=StageCache(), progress=False)
+    except WorkbenchError as exc:  # refused before solving
+        row.update(converged=False, error=str(exc), wall_s=time.perf_counter() - t0)
+        return row
+    s = results.summary()
+    m = results.morphogenesis
+    row.update(converged=s["completed"], final_load=s["final_load"], newton=s["newton_iterations_total"],
+               steps=len(s["steps"]) - 1, cutbacks=sum(st["cutbacks"] for st in s["steps"]),
+               ndof=s["ndof_mechanics"], min_det_F=s["min_det_F"],
+               max_volume_rel_error=s.get("max_volume_rel_error"), max_penetration_um=s.get("max_penetration_um"),
+               yolk_pressure_Pa=s.get("yolk_pressure_Pa"), degenerate_fraction=s.get("degenerate_fraction"),
+               timings={k: v for k, v in s["timings"].items()}, wall_s=time.perf_counter() - t0)
+    for key in ("invagination_depth_um", "posterior_tip_percent_el"):
+        if key in s:
+            row["qoi"] = f"{key} = {s[key]:.4g}"
+    if m.error is not None:
+        path = m.error.last_converged.save(Path(tempfile.mkdtemp()) / "last_converged.npz")
+        from workbench.mechanics import load_state
+        reloaded = load_state(path)  # the saved state loads back
+        row["error"] = str(m.error)
+        row["last_converged_load"] = reloaded.load
+        row["saved_state"] = str(path)
+    return row
+
+
+def main(groups):
+    rows = []
+    print(f"{'case':36s} {'conv':>5s} {'load':>6s} {'Newton':>6s} {'cuts':>4s} {'ndof':>7s} "
+          f"{'min detF':>8s} {'pen. um':>8s} {'wall s':>7s}  quantity of interest")
+    for group in groups:
+        for label, scene_name, overrides in CASES[group]:
+            row = run_case(label, scene_name, overrides)
+            row["group"] = group
+            rows.append(row)
+            if "newton" in row:
+                pen = row["max_penetration_um"]
+                print(f"{label:36s} {str(row['converged']):>5s} {row['final_load']:6.3f} {row['newton']:6d} "
+                      f"{row['cutbacks']:4d} {row['ndof']:7d} {row['min_det_F']:8.4f} "
+                      f"{pen if pen is not None else float('nan'):8.2e} {row['wall_s']:7.1f}  {row.get('qoi', '')}")
+            if "error" in row:
+                print(f"{'':36s} stopped: {row['error'][:160]}")
+            sys.stdout.flush()
+    out = HERE / "results" / "stability.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    previous = json.loads(out.read_text()) if out.exists() else []
+    keep = [r for r in previous if r.get("group") not in groups]
+    out.write_text(json.dumps(keep + rows, indent=1))
+    return rows
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or list(CASES))
