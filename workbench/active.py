@@ -31,13 +31,9 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from .frames import outer
+
 AMPLITUDES = {"vfi": ("alpha_ac",), "gbe": ("alpha_theta", "alpha_z")}
-
-
-def outer(u, v):
-    """u (x) v as a 3x3 CoefficientFunction."""
-    from ngsolve import CF
-    return CF(tuple(u[i] * v[j] for i in range(3) for j in range(3)), dims=(3, 3))
 
 
 def sigmoid(t):

@@ -120,7 +120,7 @@ def write_morphogenesis(results, out: Path) -> list:
     m = results.morphogenesis
     scene = results.scene
     written = [write_time_series(m, out / "steps", scene.name)]
-    states = m.path.states if m.path is not None else [m.error.last_converged]
+    states = m.states
     count = min(len(states), max(scene.mechanics.frames, 1))
     picks = sorted({round(i * (len(states) - 1) / max(count - 1, 1)) for i in range(count)})
     z_cut = scene.active.center_z

@@ -16,12 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .frames import outer
 from .sampling import evaluate_mapped, map_points
-
-
-def outer(u, v):
-    from ngsolve import CF
-    return CF(tuple(u[i] * v[j] for i in range(3) for j in range(3)), dims=(3, 3))
 
 
 def electric_strains(potential, frames) -> dict:

@@ -22,6 +22,12 @@ def cross(u, v):
     return CF((u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]))
 
 
+def outer(u, v):
+    """u (x) v of two 3-vector CoefficientFunctions, as a 3x3 CF."""
+    from ngsolve import CF
+    return CF(tuple(u[i] * v[j] for i in range(3) for j in range(3)), dims=(3, 3))
+
+
 def normalized(u):
     from ngsolve import Norm
     return u / Norm(u)

@@ -108,6 +108,15 @@ def membrane_level_set(geometry, X):
     return phi, grad_phi
 
 
+def membrane_gap(geometry, X, u):
+    """g = (phi(X + u) - phi(X)) / |grad phi(X + u)|: the distance beyond the membrane to first
+    order, zero on the initial (discrete) outer surface."""
+    from ngsolve import Norm
+    phi0, _ = membrane_level_set(geometry, X)
+    phi, grad_phi = membrane_level_set(geometry, X + u)
+    return (phi - phi0) / Norm(grad_phi)
+
+
 def membrane_semi_axes(geometry, x_sign: float, z_sign: float):
     """(A along z, B along x, C along y) of the outer surface piece containing the sign pattern."""
     g = geometry
@@ -183,7 +192,6 @@ class Problem:
     active: object
     fields: dict
     V0: float
-    volume_sign: float
     reference_volume: float
     has_volume: bool
     has_contact: bool
@@ -223,8 +231,8 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     """The Lagrangian of the module docstring on ``mesh`` with the active strain ``active``.
     ``contact``/``volume`` default to the scene's mechanics switches; ``rigid = 'all'`` removes all
     six rigid modes by multipliers (an unconstrained body: the patch test)."""
-    from ngsolve import (CF, BilinearForm, Det, GridFunction, Grad, H1, Id, IfPos, Integrate, Inv,
-                         NumberSpace, Norm, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+    from ngsolve import (CF, BilinearForm, Det, GridFunction, Grad, H1, Id, Integrate, Inv,
+                         NumberSpace, Variation, VectorH1, ds, dx, specialcf, x, y, z)
     from .potentials import rx
 
     t0 = time.perf_counter()
@@ -253,7 +261,7 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     for r in rotations:
         names[r] = len(spaces)
         spaces.append(NumberSpace(mesh))
-    fes = spaces[0] if len(spaces) == 1 else spaces[0]
+    fes = spaces[0]
     for s in spaces[1:]:
         fes = fes * s
     trial = fes.TrialFunction()
@@ -272,9 +280,7 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
     if contact:
-        phi0, _ = membrane_level_set(g, X)
-        phi, grad_phi = membrane_level_set(g, X + u)
-        gap = (phi - phi0) / Norm(grad_phi)
+        gap = membrane_gap(g, X, u)
         form += Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
     normal = specialcf.normal(3)
     if volume and "inner" not in boundaries:
@@ -305,7 +311,7 @@ def build_problem(mesh, active, scene, contact: bool | None = None, volume: bool
     fields = {"compound": len(spaces) > 1, "volume_form": volume_form, "components": names, "X": X, "normal": normal, "inner": inner, "lam": lam, "mu": mu,
               "rotations": rotations, "poles": poles}
     return Problem(mesh=mesh, fes=fes, w=w, form=form, spec=spec, geometry=g, active=active,
-                   fields=fields, V0=V0, volume_sign=sign, reference_volume=reference_volume,
+                   fields=fields, V0=V0, reference_volume=reference_volume,
                    has_volume=volume, has_contact=contact, penalty=penalty, contact_tolerance=tolerance,
                    timings={"build": time.perf_counter() - t0})
 
@@ -323,14 +329,9 @@ def enclosed_volume(problem) -> float:
 def contact_measures(problem) -> dict:
     """Max penetration beyond the membrane (µm, at the boundary quadrature points of the outer
     surface), contact area (reference µm^2 where g > -tolerance) and its fraction."""
-    from ngsolve import BND, CF, IfPos, Integrate, IntegrationRule, Norm, TRIG, ds
+    from ngsolve import BND, CF, IfPos, Integrate, IntegrationRule, TRIG, ds
     from .potentials import rx
-    g = problem.geometry
-    u = problem.displacement
-    X = problem.fields["X"]
-    phi0, _ = membrane_level_set(g, X)
-    phi, grad_phi = membrane_level_set(g, X + u)
-    gap = ((phi - phi0) / Norm(grad_phi)).Compile()
+    gap = membrane_gap(problem.geometry, problem.fields["X"], problem.displacement).Compile()
     outer = problem.mesh.Boundaries(rx("outer"))
     mask = np.array(outer.Mask(), dtype=bool)
     rule = IntegrationRule(TRIG, 2 * problem.spec.order)

@@ -88,6 +88,11 @@ class Morphogenesis:
     timings: dict = field(default_factory=dict)
 
     @property
+    def states(self) -> list:
+        """The converged states (only the last one if the path stopped early)."""
+        return self.path.states if self.path is not None else [self.error.last_converged]
+
+    @property
     def steps(self) -> list:
         return self.path.steps if self.path is not None else self.error.history
 

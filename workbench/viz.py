@@ -165,7 +165,7 @@ def write_time_series(result, folder, name: str, subdivision: int = 1) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     problem = result.problem
-    states = result.path.states if result.path is not None else [result.error.last_converged]
+    states = result.states
     entries = []
     for k, state in enumerate(states):
         problem.restore(state)
