@@ -1,33 +1,45 @@
-"""Error against run time for V3: uniform h, p and adaptive refinement (SPEC §8).
+"""Error against run time: uniform h, p, adaptive h and adaptive hp refinement (SPEC §8).
 
-Scenes: the Table 1 ellipsoid and the bean embryo (the hardest one we found for V3: its tangential
-joints are C1 only, so the curvature jumps across z = 0 and x = 0 and the solution is less regular
-there). The error is the capacitance's, |C / C_ref - 1|, with C_ref from the finest run of all
-strategies (the ellipsoid: the reference of benchmarks/thickness.py, 13531.13778915887); the
-estimate is the ZZ estimator relative to |V3|_H1. Reports the wall time each strategy needs to
-reach 1e-4 and 1e-6, and the dof ratio adaptive / uniform-h at equal estimated error.
-Prints a table and writes benchmarks/results/error_vs_time.json.
+Scenes:
+  ellipsoid        V3 on the Table 1 ellipsoid; error |C / C_ref - 1| of the capacitance, C_ref the
+                   reference of benchmarks/thickness.py (13531.13778915887).
+  bean             V3 on the bean embryo (C1-only joints: the curvature jumps across z = 0, x = 0);
+                   C_ref from its finest p-run (p = 7), whose distance to p = 6 says how far the
+                   1e-6 entries can be trusted (printed).
+  ellipsoid_theta  V_theta on the slit Table 1 ellipsoid with polar openings at 0.95 a: the hardest
+                   scene here. The exact V_theta = theta has |grad| = 1/rho, 5.5x larger at the inner
+                   rims (rho = 13.6 µm) than at the equator, and its energy concentrates there. Error:
+                   the relative energy error |e|_H1^2 / E (for V3 the capacitance error is the same
+                   quantity to leading order).
+The estimate is the ZZ estimator, squared and relative to the energy (same scale as the error).
+Reports the wall time each strategy needs to reach 1e-4 and 1e-6, and the dof ratio of adaptive
+(h and hp) to uniform-h refinement at equal estimated error. Prints a table and writes
+benchmarks/results/error_vs_time.json.
 
-    python benchmarks/error_vs_time.py
+    python benchmarks/error_vs_time.py [scene ...]
 """
 from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 C_REF_ELLIPSOID = 13531.13778915887
+MESH = {"curvature_safety": 1.0, "min_layers": 1}
 SCENES = {
-    "ellipsoid": {"kind": "ellipsoid", "order": 2, "needs": ["thickness_potential"],
-                  "mesh": {"curvature_safety": 1.0, "min_layers": 1}},
-    "bean": {"kind": "bean", "order": 2, "needs": ["thickness_potential"],
-             "mesh": {"curvature_safety": 1.0, "min_layers": 1}},
+    "ellipsoid": {"kind": "ellipsoid", "order": 2, "needs": ["thickness_potential"], "mesh": MESH},
+    "bean": {"kind": "bean", "order": 2, "needs": ["thickness_potential"], "mesh": MESH},
+    "ellipsoid_theta": {"kind": "ellipsoid", "order": 2, "needs": ["thickness_potential"], "mesh": MESH,
+                        "geometry": {"slit": True, "pole_cut": 0.95}},
 }
 STUDY = {"levels": [0, 1, 2], "orders": [1, 2, 3, 4, 5, 6], "max_steps": 7, "max_ndof": 400_000,
          "time_budget": 200.0, "bulk": 0.5}
+EXTRA = {"bean": {"orders": [1, 2, 3, 4, 5, 6, 7]}, "ellipsoid_theta": {"potential": "theta", "orders": [2, 3, 4, 5, 6]}}
+STRATEGIES = ("h", "p", "adaptive", "hp")
 
 
 def first_reaching(rows, key, target):
@@ -35,53 +47,80 @@ def first_reaching(rows, key, target):
     return min(hits, key=lambda r: r["wall_s"]) if hits else None
 
 
-def main():
+def relative_errors(name, scene, rows):
+    """rel_error and rel_estimate per row (module docstring); returns notes on the reference."""
+    notes = {}
+    if name == "ellipsoid_theta":
+        for r in rows:
+            energy = r["energy"]
+            r["rel_error"] = r["error_h1"] ** 2 / energy
+            r["rel_estimate"] = r["estimate"] ** 2 / energy
+        return notes
+    p_rows = sorted((r for r in rows if r["strategy"] == "p"), key=lambda r: r["ndof"])
+    c_ref = C_REF_ELLIPSOID if name == "ellipsoid" else p_rows[-1]["capacitance"]
+    if name == "bean":
+        notes["reference_p6_vs_p7"] = abs(p_rows[-2]["capacitance"] / c_ref - 1)
+    notes["c_ref"] = c_ref
+    energy = c_ref * scene.geometry.h ** 2
+    for r in rows:
+        r["rel_error"] = abs(r["capacitance"] / c_ref - 1)
+        r["rel_estimate"] = r["estimate"] ** 2 / energy
+    return notes
+
+
+def dof_ratio(rows, strategy):
+    """ndof of ``strategy``'s last step over the uniform-h ndof at the same estimate (log-log)."""
+    h_rows = sorted((r for r in rows if r["strategy"] == "h"), key=lambda r: r["ndof"])
+    last = [r for r in rows if r["strategy"] == strategy][-1]
+    est = np.log([r["rel_estimate"] for r in h_rows])[::-1]
+    dofs = np.log([r["ndof"] for r in h_rows])[::-1]
+    h_ndof = float(np.exp(np.interp(math.log(last["rel_estimate"]), est, dofs)))
+    return last["ndof"] / h_ndof, last["rel_estimate"]
+
+
+def main(names):
     from workbench import scene_from_dict
     from workbench.studies import convergence_study
 
-    report = {}
-    for name, data in SCENES.items():
-        scene = scene_from_dict(dict(data, study=dict(STUDY, kind="all")))
+    path = RESULTS / "error_vs_time.json"
+    previous = json.loads(path.read_text()) if path.exists() else {}
+    report = {k: v for k, v in previous.items() if "dof_ratio_over_h" in v and k not in names}
+    for name in names:
+        scene = scene_from_dict(dict(SCENES[name], study=dict(STUDY, kind="all", **EXTRA.get(name, {}))))
         print(f"{name}:")
-        rows = convergence_study(scene, progress=print)
-        c_ref = C_REF_ELLIPSOID if name == "ellipsoid" else \
-            max((r for r in rows if r["strategy"] == "p"), key=lambda r: r["ndof"])["capacitance"]
-        energy = c_ref * scene.geometry.h ** 2
-        for r in rows:
-            r["rel_error"] = abs(r["capacitance"] / c_ref - 1)
-            r["rel_estimate"] = r["estimate"] / math.sqrt(energy)
+        rows = convergence_study(scene, STRATEGIES, progress=print)
+        notes = relative_errors(name, scene, rows)
         times = {}
-        for strategy in ("h", "p", "adaptive"):
+        for strategy in STRATEGIES:
             rs = [r for r in rows if r["strategy"] == strategy]
             times[strategy] = {}
             for target in (1e-4, 1e-6):
                 hit = first_reaching(rs, "rel_error", target)
                 times[strategy][f"{target:.0e}"] = None if hit is None else {
                     "wall_s": hit["wall_s"], "ndof": hit["ndof"], "order": hit["order"]}
-        # dof ratio adaptive / uniform h at the adaptive run's final estimate (log-log interpolation)
-        h_rows = sorted((r for r in rows if r["strategy"] == "h"), key=lambda r: r["ndof"])
-        a_last = [r for r in rows if r["strategy"] == "adaptive"][-1]
-        est = np.log([r["rel_estimate"] for r in h_rows])[::-1]
-        dofs = np.log([r["ndof"] for r in h_rows])[::-1]
-        h_ndof = float(np.exp(np.interp(math.log(a_last["rel_estimate"]), est, dofs)))
-        ratio = a_last["ndof"] / h_ndof
-        report[name] = {"rows": rows, "c_ref": c_ref, "time_to": times,
-                        "dof_ratio_adaptive_over_h": ratio, "at_rel_estimate": a_last["rel_estimate"]}
+        ratios = {s: dof_ratio(rows, s) for s in ("adaptive", "hp")}
+        report[name] = {"rows": rows, "time_to": times, **notes,
+                        "dof_ratio_over_h": {s: {"ratio": r, "at_rel_estimate": e} for s, (r, e) in ratios.items()}}
     print()
-    print(f"{'scene':10s} {'strategy':9s} {'to 1e-4':>22s} {'to 1e-6':>22s}")
+    print(f"{'scene':16s} {'strategy':9s} {'to 1e-4':>24s} {'to 1e-6':>24s}  best error (ndof, wall)")
     for name, rep in report.items():
         for strategy, t in rep["time_to"].items():
             cells = []
             for target in ("1e-04", "1e-06"):
                 v = t[target]
                 cells.append("not reached" if v is None else f"{v['wall_s']:.2f} s (p={v['order']}, {v['ndof']})")
-            print(f"{name:10s} {strategy:9s} {cells[0]:>22s} {cells[1]:>22s}")
-        print(f"{name:10s} dof ratio adaptive/uniform at estimate {rep['at_rel_estimate']:.2e}: "
-              f"{rep['dof_ratio_adaptive_over_h']:.2f}")
+            rs = [r for r in rep["rows"] if r["strategy"] == strategy]
+            best = min(rs, key=lambda r: r["rel_error"])
+            print(f"{name:16s} {strategy:9s} {cells[0]:>24s} {cells[1]:>24s}  "
+                  f"{best['rel_error']:.2e} ({best['ndof']}, {best['wall_s']:.1f} s)")
+        for s, d in rep["dof_ratio_over_h"].items():
+            print(f"{name:16s} dof ratio {s}/uniform h at estimate {d['at_rel_estimate']:.2e}: {d['ratio']:.2f}")
+        if "reference_p6_vs_p7" in rep:
+            print(f"{name:16s} reference: p = 6 differs from p = 7 by {rep['reference_p6_vs_p7']:.1e}")
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "error_vs_time.json").write_text(json.dumps(report, indent=1, default=float))
-    print(f"wrote {RESULTS / 'error_vs_time.json'}")
+    path.write_text(json.dumps(report, indent=1, default=float))
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:] or list(SCENES))

@@ -18,20 +18,32 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+PROGRESS = "--quiet" not in sys.argv
 GEOMETRIES = HERE.parent / "geometries"
 
 BASE = ["mechanics.steps=4"]
+# stress cases: a failing increment costs newton_maxit assemblies and the default min_step (1/256)
+# allows 8 halvings; cap both so a case that cannot converge stops in minutes, not hours
+GUARD = ["mechanics.min_step=0.03125", "mechanics.newton_maxit=15"]
 CASES = {
     "default": [("vfi_bean default path (6 steps)", "vfi_bean", [])],
     "locking": [(f"nu={nu} {form}", "vfi_bean", BASE + [f"mechanics.nu={nu}", f"mechanics.formulation='{form}'"])
                 for nu in (0.45, 0.49, 0.499) for form in ("displacement", "mixed")],
-    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + [f"mechanics.penalty={k * 100 / 15}"])
+    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + GUARD + [f"mechanics.penalty={k * 100 / 15}"])
                 for k in (1, 10, 100, 1000, 10000)],
     "inversion": [("alpha_ac -0.13 (det Fa -> 0.025)", "vfi_bean",
-                   ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.02"])],
-    "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean", BASE + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
+                   # a failing increment costs newton_maxit assemblies: 12 is ample for a step that
+                   # converges (quadratic, 5-8 iterations here) and halves the cost of each failure
+                   ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.03",
+                    "mechanics.newton_maxit=12"])],
+    "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean", BASE + GUARD + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
                   for mat in ("svk", "neo_hookean")],
-    "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean", BASE + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],
+    "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean", BASE + GUARD + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],
+    # the frame's poles: the openings moved from 0.95 a to 0.965 a (inner rim radius 13.6 -> 6.8 µm;
+    # 0.97 a is the inner tip, refused), where the angle potential's gradient grows like 1/(distance
+    # to the axis); and a thin slit ellipsoid (h/b = 0.05)
+    "poles": [("gbe_ellipsoid poles at 0.965 a", "gbe_ellipsoid", BASE + GUARD + ["geometry.pole_cut=0.965"]),
+              ("vfi_ellipsoid thin h=3.75 (h/b=0.05)", "vfi_ellipsoid", BASE + GUARD + ["geometry.h=3.75"])],
     "ellipsoid": [("vfi_ellipsoid full form", "vfi_ellipsoid", BASE),
                   ("gbe_bean reduced", "gbe_bean", BASE),
                   ("gbe_ellipsoid full form", "gbe_ellipsoid", BASE)],
@@ -47,7 +59,7 @@ def run_case(label, scene_name, overrides):
     row = {"case": label, "scene": scene_name, "overrides": overrides}
     try:
         scene = load_scene(GEOMETRIES / f"{scene_name}.toml", overrides)
-        results = run_scene(scene, cache=StageCache(), progress=False)
+        results = run_scene(scene, cache=StageCache(), progress=PROGRESS)
     except WorkbenchError as exc:  # refused before solving
         row.update(converged=False, error=str(exc), wall_s=time.perf_counter() - t0)
         return row
@@ -98,4 +110,4 @@ def main(groups):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or list(CASES))
+    main([a for a in sys.argv[1:] if not a.startswith("--")] or list(CASES))

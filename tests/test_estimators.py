@@ -53,7 +53,7 @@ def test_adaptive_loop_keeps_geometry_curved_and_efficiency_bounded():
     scene = scene_from_dict(dict(SPHERE, order=2))
     exact = exact_thickness_potential(scene.geometry)
     mr = mesh_scene(scene)
-    rows = adaptive_solve(mr.mesh, 2, lambda m: solve_laplace(m, 2, {"outer": 0.25, "inner": -0.25}, scene.solver),
+    rows = adaptive_solve(mr.mesh, 2, lambda m, _orders: solve_laplace(m, 2, {"outer": 0.25, "inner": -0.25}, scene.solver),
                           exact=exact, max_steps=4, progress=lambda *_: None)
     volume = 4 / 3 * math.pi * (1.25 ** 3 - 0.75 ** 3)
     assert len(rows) == 4
@@ -81,8 +81,113 @@ def test_study_cli_writes_table_plot_and_verdict(tmp_path):
     assert "fastest" in proc.stdout
     with (tmp_path / "study.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert {r["strategy"] for r in rows} == {"h", "p", "adaptive"}
+    assert {r["strategy"] for r in rows} == {"h", "p", "adaptive", "hp"}
     for col in ("ndof", "wall_s", "mesh_s", "assemble_s", "solve_s", "estimate_s", "estimate", "error_h1",
                 "efficiency"):
         assert col in rows[0]
     assert (tmp_path / "error_vs_cost.png").stat().st_size > 10_000
+
+
+def test_smoothness_ratio_separates_a_kink_from_smooth_parts():
+    """u = |x - 1/2| at p = 3: linear (r_T = 0) on elements away from the kink (GridFunction.Set
+    averages shared dofs, so only elements a layer away are clean), r_T of order one on the elements
+    it crosses; an analytic u has small r_T everywhere. The hp loop bisects r_T >= 0.5 and raises the
+    order below."""
+    from types import SimpleNamespace
+
+    from netgen.csg import unit_cube
+    from ngsolve import GridFunction, H1, IfPos, Mesh, VOL, exp, grad, x, y, z
+
+    from workbench.estimators import smoothness_ratio
+
+    mesh = Mesh(unit_cube.GenerateMesh(maxh=0.25))
+    orders = np.full(mesh.ne, 3)
+
+    def ratio_of(u):
+        gf = GridFunction(H1(mesh, order=3))
+        gf.Set(u)
+        return smoothness_ratio(SimpleNamespace(gradient=grad(gf)), mesh, orders)
+
+    kink = ratio_of(IfPos(x - 0.5, x - 0.5, 0.5 - x))
+    xs = np.array([[mesh[v].point[0] for v in el.vertices] for el in mesh.Elements(VOL)])
+    crossing = (xs.min(axis=1) < 0.5 - 1e-9) & (xs.max(axis=1) > 0.5 + 1e-9)
+    far = np.abs(xs - 0.5).min(axis=1) > 0.3  # beyond the elements sharing dofs with crossing ones
+    assert crossing.sum() > 10 and far.sum() > 10
+    assert np.all(kink[far] == 0)
+    assert np.median(kink[crossing]) > 0.5
+    smooth = ratio_of(exp(x + y / 2 + z))
+    assert np.median(smooth) < 0.25  # r_T ~ h |u'''|/|u''| / p: small on a resolved analytic u
+
+
+def test_hp_loop_raises_orders_on_the_smooth_sphere():
+    scene = scene_from_dict(dict(SPHERE, order=2))
+    exact = exact_thickness_potential(scene.geometry)
+    mr = mesh_scene(scene)
+    rows = adaptive_solve(mr.mesh, 2, lambda m, orders: solve_laplace(m, 2, {"outer": 0.25, "inner": -0.25},
+                                                                       scene.solver, element_orders=orders),
+                          exact=exact, max_steps=3, hp=True, progress=lambda *_: None)
+    volume = 4 / 3 * math.pi * (1.25 ** 3 - 0.75 ** 3)
+    # V3 is analytic: every marked element is p-refined, none bisected (measured r_T < 0.3)
+    assert [r["h_refined"] for r in rows[:-1]] == [0, 0]
+    assert all(r["p_refined"] > 0 for r in rows[:-1])
+    assert [r["order"] for r in rows] == [2, 3, 4]
+    assert rows[-1]["mean_order"] > rows[0]["mean_order"]
+    errors = [r["error_h1"] for r in rows]
+    assert all(b < a for a, b in zip(errors, errors[1:]))
+    for r in rows:
+        assert 0.3 <= r["efficiency"] <= 3
+        assert abs(r["volume"] / volume - 1) < 5e-5  # curved at the highest order, never straight
+
+
+def test_theta_study_against_the_exact_angle():
+    """V_theta = theta on a slit shell of revolution with open poles: the study runner's true error
+    falls under h-refinement (rate ~ p = 2) and under adaptive steps."""
+    from workbench.studies import convergence_study
+
+    scene = scene_from_dict({"kind": "ellipsoid", "order": 2,
+                             "geometry": {"a": 2.0, "b": 1.0, "c": 1.0, "h": 0.5, "slit": True, "pole_cut": 0.7},
+                             "mesh": {"maxh": 0.25, "min_layers": 1},
+                             "study": {"kind": "all", "potential": "theta", "levels": [0, 1], "max_steps": 3}})
+    rows = convergence_study(scene, ("h", "adaptive"), progress=lambda *_: None)
+    h = [r for r in rows if r["strategy"] == "h"]
+    assert rate(h[0]["error_h1"], h[1]["error_h1"]) > 1.5
+    adaptive = [r["error_h1"] for r in rows if r["strategy"] == "adaptive"]
+    assert all(b < a for a, b in zip(adaptive, adaptive[1:]))
+    for r in rows:
+        assert 0.3 <= r["efficiency"] <= 3
+        assert "capacitance" not in r  # a quantity of V3 only
+
+
+def test_study_records_the_mid_surface_drift_per_step():
+    """study.quantities = ["midsurface_drift"]: each row carries the drift of V3 = 0 from the sphere of
+    radius R; the closed form is drift/h = h / (4 R) = 0.125 here (mid radius 2 Ri Re / (Ri + Re))."""
+    from workbench.studies import convergence_study
+
+    scene = scene_from_dict(dict(SPHERE, order=2, study={"kind": "h", "levels": [0, 1],
+                                                           "quantities": ["midsurface_drift"]}))
+    rows = convergence_study(scene, ("h",), progress=lambda *_: None)
+    for r in rows:
+        assert r["measure_s"] > 0
+        assert r["signed_mean_drift_over_h"] < 0  # V3 = 0 lies inside the geometric middle
+    # measured 0.118 (coarse), 0.124 (refined): the FE error of the isosurface shrinks
+    assert abs(rows[-1]["mean_drift_over_h"] - 0.125) < abs(rows[0]["mean_drift_over_h"] - 0.125)
+    assert abs(rows[-1]["mean_drift_over_h"] - 0.125) < 0.01
+
+
+def test_theta_after_bisection_beats_the_coarse_mesh():
+    """Bisecting every element of the slit Table 1 ellipsoid (openings at 0.965 a, inner rim radius
+    6.8 µm) must lower the true V_theta error. With the lifting's forcing integrated by the default
+    rule it rose instead (0.92 -> 1.46, measured); with the shared +2 quadrature it falls to 0.70."""
+    from workbench.estimators import refine_marked
+    from workbench.studies import study_problem
+
+    scene = scene_from_dict({"kind": "ellipsoid", "order": 2,
+                             "geometry": {"slit": True, "pole_cut": 0.965},
+                             "mesh": {"curvature_safety": 1.0, "min_layers": 1},
+                             "study": {"potential": "theta"}})
+    solve, exact = study_problem(scene)
+    mesh = mesh_scene(scene).mesh
+    coarse = true_h1(solve(mesh, 2), mesh, exact, 2)
+    refine_marked(mesh, np.ones(mesh.ne, dtype=bool), 2)
+    fine = true_h1(solve(mesh, 2), mesh, exact, 2)
+    assert fine < 0.85 * coarse  # measured 0.76 (Netgen's uniform refinement: 0.42)

@@ -76,6 +76,13 @@ BAD = [
     ({"kind": "sphere", "viz": {"subdivision": 9}}, SceneError, "viz.subdivision = 9"),
     ({"kind": "sphere", "amplitudes": {"alpha_el": math.inf}}, SceneError, "amplitudes.alpha_el = inf"),
     ({"kind": "sphere", "mesh": {"min_layers": True}}, SceneError, "must be an integer"),
+    ({"kind": "ellipsoid", "geometry": {"slit": True, "pole_cut": 0.99}}, GeometryError,
+     "pole_cut < (semi-axis - h/2) / semi-axis = 0.9700"),
+    ({"kind": "sphere", "study": {"kind": "all", "potential": "theta"}}, SceneError,
+     "study.potential = 'theta' requires a slit"),
+    ({"kind": "sphere", "study": {"potential": "pressure"}}, SceneError, "study.potential = 'pressure'"),
+    ({"kind": "sphere", "study": {"quantities": ["stress"]}}, SceneError, "study.quantities contains 'stress'"),
+    ({"kind": "sphere", "study": {"smooth_threshold": 1.5}}, SceneError, "study.smooth_threshold = 1.5"),
 ]
 
 

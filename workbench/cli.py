@@ -151,7 +151,8 @@ def study(args) -> int:
     scene = load_scene(args.scene, overrides)
     out = Path(args.out) if args.out else Path("out") / f"{scene.name}_study"
     print(f"study {scene.study.kind} on {scene.name}: levels {list(scene.study.levels)}, "
-          f"orders {list(scene.study.orders)}")
+          f"orders {list(scene.study.orders)}"
+          + (f", potential {scene.study.potential}" if scene.study.kind != "appendix" else ""))
     if scene.study.kind != "appendix":
         return convergence(scene, out)
     t0 = time.perf_counter()
@@ -178,7 +179,8 @@ def convergence(scene, out) -> int:
     t0 = time.perf_counter()
     rows = convergence_study(scene, kinds)
     path = write_csv(_union_columns(rows), out / "study.csv")
-    png = plot_error_vs_cost(rows, out / "error_vs_cost.png")
+    label = {"thickness": "V3", "theta": "V_theta", "z": "V_z"}[scene.study.potential]
+    png = plot_error_vs_cost(rows, out / "error_vs_cost.png", label)
     text = verdict(rows)
     print(text)
     (out / "summary.json").write_text(json.dumps(_json_safe(
@@ -216,7 +218,7 @@ def main(argv=None) -> int:
     p_study.add_argument("scene", help="scene TOML file, e.g. geometries/annulus_appendix.toml")
     p_study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p_study.add_argument("--out", help="output folder (default out/<scene name>_study)")
-    p_study.add_argument("--kind", choices=["appendix", "h", "p", "adaptive", "all"],
+    p_study.add_argument("--kind", choices=["appendix", "h", "p", "adaptive", "hp", "all"],
                          help="override the scene's study.kind")
     p_sweep = sub.add_parser("sweep", help="run a sweep file's points on Dask, resumable")
     p_sweep.add_argument("sweep", help="sweep TOML file, e.g. geometries/sweeps/sphere_kh.toml")

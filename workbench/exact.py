@@ -76,6 +76,20 @@ def exact_thickness_potential(g):
     return None
 
 
+def exact_angular_potential(g):
+    """(V_theta, grad V_theta) = (theta in [0, 2 pi), (-y, x) / rho^2) on a slit shell of revolution
+    about z with open poles (ellipsoid with b = c): theta is harmonic, its gradient is tangent to
+    every surface of revolution (natural conditions hold) and it jumps by 2 pi across the slit.
+    None elsewhere."""
+    from ngsolve import CF, IfPos, atan2, x, y
+
+    if g.kind != "ellipsoid" or not g.slit or g.b != g.c or g.pole_cut >= 1:
+        return None
+    angle = atan2(y, x)
+    rho2 = x * x + y * y
+    return IfPos(angle, angle, angle + 2 * math.pi), CF((-y, x, 0)) / rho2
+
+
 # --------------------------------------------------------------------------------------------
 # true (or nominal) middle surfaces
 

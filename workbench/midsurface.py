@@ -69,6 +69,23 @@ def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton
     return surface, normal_values
 
 
+def _drift_over_h(dist, weights, h) -> dict:
+    return {"max_drift_over_h": float(np.abs(dist).max() / h),
+            "mean_drift_over_h": float(np.average(np.abs(dist), weights=weights) / h),
+            "signed_mean_drift_over_h": float(np.average(dist, weights=weights) / h)}
+
+
+def midsurface_drift(mesh, potential_gf, geometry, subdivision: int = 2) -> dict:
+    """Max, mean and signed mean distance of V3 = 0 from the true (or nominal) middle surface, over
+    h (Fig. 5), without frames: the study runner records it at every step."""
+    distance, reference = true_middle_surface(geometry)
+    if distance is None:
+        raise ValueError(f"no known middle surface for {geometry.kind} geometry {geometry}")
+    surface, _ = extract_isosurface(mesh, potential_gf, max(subdivision, 1))
+    dist, _ = distance(np.asarray(surface.points))
+    return _drift_over_h(dist, _point_areas(surface), geometry.h)
+
+
 def middle_surface(potential, frames, mesh_result, scene) -> MiddleSurface:
     """The V3 = 0 isosurface with n0 on it, and its deviation from the known middle surface."""
     t0 = time.perf_counter()
@@ -86,9 +103,7 @@ def middle_surface(potential, frames, mesh_result, scene) -> MiddleSurface:
         cosine = np.clip(np.abs(np.einsum("ij,ij->i", n0[ok], normal[ok])), 0.0, 1.0)
         angle = np.degrees(np.arccos(cosine))
         surface.point_data["drift_over_h"] = dist / h
-        result.drift = {"max_drift_over_h": float(np.abs(dist).max() / h),
-                        "mean_drift_over_h": float(np.average(np.abs(dist), weights=weights) / h),
-                        "signed_mean_drift_over_h": float(np.average(dist, weights=weights) / h)}
+        result.drift = _drift_over_h(dist, weights, h)
         result.normal_angle_deg = {"max": float(angle.max()),
                                    "mean": float(np.average(angle, weights=weights[ok]))}
     result.timings["middle_surface"] = time.perf_counter() - t0

@@ -70,8 +70,29 @@ def choose_method(spec, ndof: int, order: int = 2) -> str:
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
 
 
+def set_element_orders(fes, mesh, element_orders) -> None:
+    """Variable polynomial order: each tetrahedron gets ``element_orders[el.nr]``, each edge and face
+    the largest order of the elements around it (the maximum rule keeps every element's full
+    polynomial space and the space conforming). Call on a fresh space (``H1(..., order=max)``)."""
+    from ngsolve import CELL, EDGE, FACE, NodeId, VOL
+
+    edges, faces = {}, {}
+    for el in mesh.Elements(VOL):
+        p = int(element_orders[el.nr])
+        fes.SetOrder(NodeId(CELL, el.nr), p)
+        for e in el.edges:
+            edges[e.nr] = max(edges.get(e.nr, 0), p)
+        for f in el.faces:
+            faces[f.nr] = max(faces.get(f.nr, 0), p)
+    for nr, p in edges.items():
+        fes.SetOrder(NodeId(EDGE, nr), p)
+    for nr, p in faces.items():
+        fes.SetOrder(NodeId(FACE, nr), p)
+    fes.Update()
+
+
 def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict | None = None,
-                  zero_mean_on: str | None = None) -> LaplaceSolution:
+                  zero_mean_on: str | None = None, element_orders=None) -> LaplaceSolution:
     """-div grad V = 0 with V = value on each named face of ``dirichlet``, natural elsewhere.
 
     ``lifting`` maps material names to CoefficientFunctions g: V = G_h + w, G_h the interpolant of
@@ -81,16 +102,26 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict 
 
     Static condensation eliminates the element-interior dofs; the condensed system is solved
     directly or by CG + BDDC. The reported residual is ||r|| / ||r0|| of the condensed system on
-    the free dofs (r0: the residual of the Dirichlet lifting)."""
+    the free dofs (r0: the residual of the Dirichlet lifting). ``element_orders`` (one int per
+    tetrahedron, hp refinement) replaces the uniform ``order``."""
     from ngsolve import (BND, BilinearForm, BitArray, CF, GridFunction, H1, Integrate, LinearForm,
                          Preconditioner, Projector, TaskManager, ds, dx, grad)
     from ngsolve.krylovspace import CGSolver
 
     timings = {}
     t0 = time.perf_counter()
+    if element_orders is not None:
+        order = int(max(element_orders))
     fes = H1(mesh, order=order, dirichlet="|".join(rx(k) for k in dirichlet))
+    if element_orders is not None:
+        set_element_orders(fes, mesh, element_orders)
     u, v = fes.TnT()
-    a = BilinearForm(grad(u) * grad(v) * dx, condense=True)
+    # With a lifting, the forcing -a(G_h, v) lives on other spaces than the bilinear form and the
+    # two must be integrated alike and accurately: with the default rules, bisected curved elements
+    # near tight polar openings gave a V_theta whose energy exceeded the lifting's own (measured:
+    # 824.2 against 822.6; H1 error 1.46 after a refinement, 0.92 before); two extra orders fix it.
+    bonus = 2 if lifting else 0
+    a = BilinearForm(grad(u) * grad(v) * dx(bonus_intorder=bonus), condense=True)
     method = choose_method(solver_spec, fes.ndof, order)
     pre = Preconditioner(a, "bddc") if method == "cg+bddc" else None
     gf = GridFunction(fes)
@@ -101,9 +132,11 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict 
             for name, g in lifting.items():
                 region = mesh.Materials(rx(name))
                 space = H1(mesh, order=order, definedon=region)
+                if element_orders is not None:
+                    set_element_orders(space, mesh, element_orders)
                 lifted[name] = GridFunction(space, name=f"lifting_{name}")
                 lifted[name].Set(g)
-                f += -grad(lifted[name]) * grad(v) * dx(definedon=region)
+                f += -grad(lifted[name]) * grad(v) * dx(definedon=region, bonus_intorder=bonus)
         if dirichlet:
             boundary_values = mesh.BoundaryCF(_by_region(dirichlet), default=0)
             if lifting:  # w = value - G_h on the Dirichlet faces

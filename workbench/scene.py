@@ -84,6 +84,16 @@ def _check_openings(g) -> None:
         raise GeometryError(
             "geometry.slit = true with closed poles (pole_cut = 1.0): the angular potential is "
             "singular where the slit's edge runs through the material; open the poles, e.g. pole_cut = 0.95")
+    if g.slit and g.pole_cut < 1.0:
+        # the polar planes must cut through the cavity: beyond the inner surface's tip the axis
+        # (where the angle is singular) runs through the material again
+        tips = {"ellipsoid": (g.a,), "bean": (getattr(g, "anterior", 0.0), getattr(g, "posterior", 0.0))}
+        limit = min((t - g.h / 2) / t for t in tips.get(g.kind, ()) or (1.0,))
+        if g.pole_cut >= limit:
+            raise GeometryError(
+                f"geometry.pole_cut = {g.pole_cut!r}: the polar faces must open the cavity, pole_cut < "
+                f"(semi-axis - h/2) / semi-axis = {limit:.4f} for h = {g.h:g}; beyond it the axis runs "
+                "through the material and the angular potential is singular there")
 
 
 @dataclass(frozen=True)
@@ -320,7 +330,11 @@ class VizSpec:
             raise SceneError(f"viz.subdivision = {self.subdivision!r}: must be between 0 and 6")
 
 
-STUDY_KINDS = ("appendix", "h", "p", "adaptive", "all")
+STUDY_KINDS = ("appendix", "h", "p", "adaptive", "hp", "all")
+# potentials a convergence study can drive (study.potential) and the stage each stands for
+STUDY_POTENTIALS = {"thickness": "thickness_potential", "theta": "angular_potential", "z": "axial_potential"}
+# quantities a scene can ask the study to record at every step (study.quantities)
+STUDY_QUANTITIES = ("midsurface_drift",)
 
 
 @dataclass(frozen=True)
@@ -329,9 +343,13 @@ class StudySpec:
     one-parameter Galerkin value a_h of u_h = a_h ln(r_h) + b_h with boundary fluxes sigma_inner,
     sigma_outer, for each mesh level and order. ``h`` (uniform refinement over ``levels`` at the
     scene's order), ``p`` (``orders`` on the scene's mesh), ``adaptive`` (ZZ estimator + Dörfler
-    marking from the scene's mesh) or ``all``: error against ndof and wall time of V3."""
+    marking from the scene's mesh), ``hp`` (the same loop raising the order where the solution is
+    smooth) or ``all``: error against ndof and wall time of the potential ``potential`` (thickness
+    V3, theta V_theta, z V_z), plus the ``quantities`` named here at every step."""
 
     kind: str = "appendix"
+    potential: str = "thickness"
+    quantities: tuple = ()
     orders: tuple = (2, 3, 4)
     levels: tuple = (0, 1)
     sigma_inner: float = 1.0
@@ -341,8 +359,22 @@ class StudySpec:
     max_steps: int = 8           # ... step budget
     time_budget: float = 120.0   # ... seconds
     tol: float = 0.0             # ... estimated H1 error
+    smooth_threshold: float = 0.5  # hp: raise the order where the decay ratio r_T is below this
+    max_order: int = 6           # hp: order cap
 
     def validate(self) -> None:
+        if self.potential not in STUDY_POTENTIALS:
+            raise SceneError(f"study.potential = {self.potential!r}: must be one of {', '.join(STUDY_POTENTIALS)}")
+        for q in self.quantities:
+            if q not in STUDY_QUANTITIES:
+                raise SceneError(f"study.quantities contains {q!r}: known {', '.join(STUDY_QUANTITIES)}")
+        if "midsurface_drift" in self.quantities and self.potential != "thickness":
+            raise SceneError(f"study.quantities: midsurface_drift is a quantity of V3, not of "
+                             f"study.potential = {self.potential!r}")
+        if not 0 < self.smooth_threshold < 1:
+            raise SceneError(f"study.smooth_threshold = {self.smooth_threshold!r}: must be in (0, 1)")
+        if isinstance(self.max_order, bool) or not isinstance(self.max_order, int) or not 2 <= self.max_order <= 8:
+            raise SceneError(f"study.max_order = {self.max_order!r}: must be an integer 2..8")
         if not 0 < self.bulk <= 1:
             raise SceneError(f"study.bulk = {self.bulk!r}: the Dörfler parameter must be in (0, 1]")
         if self.kind not in STUDY_KINDS:
@@ -563,6 +595,10 @@ class Scene:
             if stage in requires and not requires[stage][0]:
                 raise SceneError(f"needs: {stage!r} requires {requires[stage][1]}; "
                                  f"{self.kind} geometry {g} has none")
+        study_stage = STUDY_POTENTIALS.get(self.study.potential)
+        if study_stage in requires and not requires[study_stage][0]:
+            raise SceneError(f"study.potential = {self.study.potential!r} requires {requires[study_stage][1]}; "
+                             f"{self.kind} geometry {g} has none")
         for name, value in self.amplitudes:
             if not math.isfinite(value):
                 raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")

@@ -96,55 +96,116 @@ def write_csv(rows: list[dict], path) -> Path:
     return path
 
 
-STRATEGIES = ("h", "p", "adaptive")
+STRATEGIES = ("h", "p", "adaptive", "hp")
+
+
+def study_problem(scene):
+    """What a convergence study solves: ``(solve(mesh, order, element_orders=None) -> LaplaceSolution,
+    exact (value, gradient) CFs or None)`` for ``scene.study.potential`` (thickness: V3, Eq. 19;
+    theta: V_theta with the 2 pi lifting, Eq. 27; z: V_z, Eq. 28)."""
+    from .exact import exact_angular_potential, exact_thickness_potential
+    from .geometry import THICKNESS_FACES
+    from .potentials import angle_lifting, solve_laplace
+
+    g = scene.geometry
+    potential = scene.study.potential
+    if potential == "thickness":
+        plus, minus = THICKNESS_FACES[scene.kind]
+        values = {plus: g.h / 2, minus: -g.h / 2}
+        exact = exact_thickness_potential(g)
+    elif potential == "z":
+        z_minus, z_plus = g.pole_z
+        values = {"pole-": z_minus, "pole+": z_plus}
+        exact = None
+    else:
+        exact = exact_angular_potential(g)
+
+        def solve(mesh, order, element_orders=None):
+            materials = sorted(set(mesh.GetMaterials()))
+            return solve_laplace(mesh, order, {}, scene.solver, lifting=angle_lifting(materials),
+                                 zero_mean_on="slit", element_orders=element_orders)
+        return solve, exact
+
+    def solve(mesh, order, element_orders=None):
+        return solve_laplace(mesh, order, values, scene.solver, element_orders=element_orders)
+    return solve, exact
+
+
+def study_measures(scene):
+    """``measure(mesh, solution) -> dict`` of the quantities the scene names (study.quantities)."""
+    from .errors import SceneError
+    from .exact import middle_surface
+
+    names = scene.study.quantities
+    if "midsurface_drift" in names and middle_surface(scene.geometry)[0] is None:
+        raise SceneError(f"study.quantities: midsurface_drift needs a known middle surface; "
+                         f"{scene.kind} geometry {scene.geometry} has none")
+
+    def measure(mesh, sol):
+        out = {}
+        if "midsurface_drift" in names:
+            from .midsurface import midsurface_drift
+            t0 = time.perf_counter()
+            out.update(midsurface_drift(mesh, sol.gf, scene.geometry, scene.viz.subdivision))
+            out["measure_s"] = time.perf_counter() - t0
+        return out
+    return measure
 
 
 def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
-    """V3 by uniform h-refinement, p-refinement and adaptive refinement. One row per run/step:
-    strategy, ndof, wall time (uniform: that run, meshing included; adaptive: cumulative from the
-    first mesh), stage times, ZZ estimate, capacitance, and where V3 is known exactly the true
-    H1-seminorm error and the efficiency index."""
+    """The study potential by uniform h-refinement, p-refinement, adaptive h and adaptive hp
+    refinement. One row per run/step: strategy, order (hp: the largest, plus the mean), ndof, wall
+    time (uniform: that run, meshing included; adaptive: cumulative from the first mesh; neither
+    counts the time spent measuring the scene's quantities, reported as measure_s), stage
+    times, ZZ estimate, energy int |grad V|^2 (and for V3 the capacitance), where the potential is
+    known exactly the true H1-seminorm error and the efficiency index, and the scene's quantities."""
     import dataclasses
 
     from ngsolve import Integrate, InnerProduct
 
     from .estimators import adaptive_solve, zz_estimator
-    from .exact import exact_capacitance, exact_thickness_potential
-    from .geometry import THICKNESS_FACES, mesh_scene
-    from .potentials import solve_laplace
+    from .exact import exact_capacitance
+    from .geometry import mesh_scene
 
-    exact = exact_thickness_potential(scene.geometry)
-    c_exact = exact_capacitance(scene.geometry)
+    solve, exact = study_problem(scene)
+    measure = study_measures(scene)
+    thickness = scene.study.potential == "thickness"
+    c_exact = exact_capacitance(scene.geometry) if thickness else None
     h = scene.geometry.h
-    plus, minus = THICKNESS_FACES[scene.kind]
     spec = scene.study
     rows = []
 
-    def record(strategy, step, order, mesh, sol, eta, wall, t_mesh, t_est):
-        energy = Integrate(InnerProduct(sol.gradient, sol.gradient), mesh, order=2 * order)
-        row = {"strategy": strategy, "step": step, "order": order, "ne": mesh.ne, "ndof": sol.ndof,
-               "mesh_s": t_mesh, "assemble_s": sol.timings["assemble"], "solve_s": sol.timings["solve"],
-               "estimate_s": t_est, "wall_s": wall, "estimate": eta, "capacitance": energy / h ** 2}
-        if exact is not None:
-            e = sol.gradient - exact[1]
-            row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mesh, order=2 * order + 4))
-            row["efficiency"] = eta / row["error_h1"]
-        if c_exact is not None:
-            row["capacitance_rel_error"] = abs(row["capacitance"] / c_exact - 1)
+    def finish(row):
+        if thickness:
+            row["capacitance"] = row["energy"] / h ** 2
+            if c_exact is not None:
+                row["capacitance_rel_error"] = abs(row["capacitance"] / c_exact - 1)
         rows.append(row)
-        progress(f"  {strategy:8s} step {step}: p={order} ndof {sol.ndof:8d} estimate {eta:.3e}"
-                 + (f" true {row['error_h1']:.3e} eff {row['efficiency']:.2f}" if exact is not None else "")
-                 + f" {wall:.2f} s")
+        progress(f"  {row['strategy']:8s} step {row['step']}: p={row['order']} ndof {row['ndof']:8d} "
+                 f"estimate {row['estimate']:.3e}"
+                 + (f" true {row['error_h1']:.3e} eff {row['efficiency']:.2f}" if "error_h1" in row else "")
+                 + f" {row['wall_s']:.2f} s")
 
     def run_uniform(strategy, step, s):
         t0 = time.perf_counter()
         mr = mesh_scene(s)
         t_mesh = time.perf_counter() - t0
-        sol = solve_laplace(mr.mesh, s.order, {plus: h / 2, minus: -h / 2}, s.solver)
+        sol = solve(mr.mesh, s.order)
         t1 = time.perf_counter()
         eta, _ = zz_estimator(sol, mr.mesh, s.order)
         t_est = time.perf_counter() - t1
-        record(strategy, step, s.order, mr.mesh, sol, eta, time.perf_counter() - t0, t_mesh, t_est)
+        row = {"strategy": strategy, "step": step, "order": s.order, "ne": mr.mesh.ne, "ndof": sol.ndof,
+               "mesh_s": t_mesh, "assemble_s": sol.timings["assemble"], "solve_s": sol.timings["solve"],
+               "estimate_s": t_est, "estimate": eta,
+               "energy": Integrate(InnerProduct(sol.gradient, sol.gradient), mr.mesh, order=2 * s.order)}
+        if exact is not None:
+            e = sol.gradient - exact[1]
+            row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mr.mesh, order=2 * s.order + 4))
+            row["efficiency"] = eta / row["error_h1"]
+        t1 = time.perf_counter()
+        row.update(measure(mr.mesh, sol))
+        row["wall_s"] = time.perf_counter() - t0 - (time.perf_counter() - t1)  # the method's cost only
+        finish(row)
 
     if "h" in kinds:
         for step, level in enumerate(spec.levels):
@@ -152,32 +213,21 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
     if "p" in kinds:
         for step, order in enumerate(spec.orders):
             run_uniform("p", step, scene.replace(order=order))
-    if "adaptive" in kinds:
+    for strategy in ("adaptive", "hp"):
+        if strategy not in kinds:
+            continue
         t0 = time.perf_counter()
         mr = mesh_scene(scene)
         t_mesh = time.perf_counter() - t0
-
-        def solve(mesh):
-            return solve_laplace(mesh, scene.order, {plus: h / 2, minus: -h / 2}, scene.solver)
-
-        steps = adaptive_solve(mr.mesh, scene.order, solve, exact=exact, bulk=spec.bulk, tol=spec.tol,
-                               max_ndof=spec.max_ndof, max_steps=spec.max_steps, time_budget=spec.time_budget,
-                               progress=lambda *_: None)
+        steps = adaptive_solve(mr.mesh, scene.order, lambda mesh, orders: solve(mesh, scene.order, orders),
+                               exact=exact, bulk=spec.bulk, tol=spec.tol, max_ndof=spec.max_ndof,
+                               max_steps=spec.max_steps, time_budget=spec.time_budget,
+                               hp=strategy == "hp", smooth_threshold=spec.smooth_threshold,
+                               max_order=spec.max_order, measure=measure, progress=lambda *_: None)
         for r in steps:
-            row = {"strategy": "adaptive", "step": r["step"], "order": scene.order, "ne": r["ne"],
-                   "ndof": r["ndof"], "mesh_s": t_mesh if r["step"] == 0 else 0.0,
-                   "assemble_s": r["assemble_s"], "solve_s": r["solve_s"], "estimate_s": r["estimate_s"],
-                   "wall_s": r["wall_s"] + t_mesh, "estimate": r["estimate"],
-                   "capacitance": r["energy"] / h ** 2, "volume": r["volume"]}
-            if c_exact is not None:
-                row["capacitance_rel_error"] = abs(row["capacitance"] / c_exact - 1)
-            for key in ("error_h1", "efficiency"):
-                if key in r:
-                    row[key] = r[key]
-            rows.append(row)
-            progress(f"  adaptive step {r['step']}: ndof {r['ndof']:8d} estimate {r['estimate']:.3e}"
-                     + (f" true {r['error_h1']:.3e} eff {r['efficiency']:.2f}" if "error_h1" in r else "")
-                     + f" {row['wall_s']:.2f} s")
+            row = dict(r, strategy=strategy, mesh_s=t_mesh if r["step"] == 0 else 0.0,
+                       wall_s=r["wall_s"] + t_mesh)
+            finish(row)
     return rows
 
 
@@ -200,7 +250,7 @@ def verdict(rows: list[dict]) -> str:
             f"(the smallest every strategy reached): {best} is fastest ({others})")
 
 
-def plot_error_vs_cost(rows: list[dict], path) -> Path:
+def plot_error_vs_cost(rows: list[dict], path, potential_label: str = "V3") -> Path:
     """Log-log error against ndof and against wall time, all strategies on the same axes."""
     import matplotlib
     matplotlib.use("Agg")
@@ -218,7 +268,7 @@ def plot_error_vs_cost(rows: list[dict], path) -> Path:
     axes[0].set_xlabel("ndof")
     axes[1].set_xlabel("wall time [s]")
     for ax in axes:
-        ax.set_ylabel("H1-seminorm error of V3")
+        ax.set_ylabel(f"H1-seminorm error of {potential_label}")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
     path = Path(path)
