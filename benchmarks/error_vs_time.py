@@ -16,7 +16,7 @@ Reports the wall time each strategy needs to reach 1e-4 and 1e-6, and the dof ra
 (h and hp) to uniform-h refinement at equal estimated error. Prints a table and writes
 benchmarks/results/error_vs_time.json.
 
-    python benchmarks/error_vs_time.py [scene ...]
+    python benchmarks/error_vs_time.py [scene ...] [--replay]   # --replay: table from the stored rows
 """
 from __future__ import annotations
 
@@ -43,8 +43,14 @@ STRATEGIES = ("h", "p", "adaptive", "hp")
 
 
 def first_reaching(rows, key, target):
-    hits = [r for r in rows if r[key] <= target]
-    return min(hits, key=lambda r: r["wall_s"]) if hits else None
+    """The first row (in wall time) from which the strategy's error stays at or below ``target``:
+    a capacitance error changes sign under refinement (the curved domain changes too), and a
+    sequence crossing zero must not count as having reached the target."""
+    rows = sorted(rows, key=lambda r: r["wall_s"])
+    for i, r in enumerate(rows):
+        if all(later[key] <= target for later in rows[i:]):
+            return r
+    return None
 
 
 def relative_errors(name, scene, rows):
@@ -85,11 +91,19 @@ def main(names):
     path = RESULTS / "error_vs_time.json"
     previous = json.loads(path.read_text()) if path.exists() else {}
     report = {k: v for k, v in previous.items() if "dof_ratio_over_h" in v and k not in names}
+    replay = "--replay" in names  # recompute the table from the stored rows, solve nothing
+    names = [n for n in names if not n.startswith("--")] or list(SCENES)
+    if replay:
+        report = previous
     for name in names:
         scene = scene_from_dict(dict(SCENES[name], study=dict(STUDY, kind="all", **EXTRA.get(name, {}))))
-        print(f"{name}:")
-        rows = convergence_study(scene, STRATEGIES, progress=print)
-        notes = relative_errors(name, scene, rows)
+        if replay:
+            rows = previous[name]["rows"]
+            notes = {k: v for k, v in previous[name].items() if k not in ("rows", "time_to", "dof_ratio_over_h")}
+        else:
+            print(f"{name}:")
+            rows = convergence_study(scene, STRATEGIES, progress=print)
+            notes = relative_errors(name, scene, rows)
         times = {}
         for strategy in STRATEGIES:
             rs = [r for r in rows if r["strategy"] == strategy]
@@ -123,4 +137,4 @@ def main(names):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or list(SCENES))
+    main(sys.argv[1:])

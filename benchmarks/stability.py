@@ -22,20 +22,20 @@ PROGRESS = "--quiet" not in sys.argv
 GEOMETRIES = HERE.parent / "geometries"
 
 BASE = ["mechanics.steps=4"]
-# stress cases: a failing increment costs newton_maxit assemblies and the default min_step (1/256)
-# allows 8 halvings; cap both so a case that cannot converge stops in minutes, not hours
-GUARD = ["mechanics.min_step=0.03125", "mechanics.newton_maxit=15"]
+# stress cases: the default min_step (1/256) allows 8 halvings of 25 Newton iterations each; 1/32
+# stops a case that cannot converge in minutes. The Newton budget stays at 25: the first increment
+# from the undeformed state needs 14 iterations even at alpha_ac = -0.004 (the contact set settles;
+# measured), so a budget of 12-15 turned converging cases into failures.
+GUARD = ["mechanics.min_step=0.03125"]
 CASES = {
     "default": [("vfi_bean default path (6 steps)", "vfi_bean", [])],
     "locking": [(f"nu={nu} {form}", "vfi_bean", BASE + [f"mechanics.nu={nu}", f"mechanics.formulation='{form}'"])
                 for nu in (0.45, 0.49, 0.499) for form in ("displacement", "mixed")],
-    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + GUARD + [f"mechanics.penalty={k * 100 / 15}"])
+    # a stiff penalty may need more halvings while the contact set settles: min_step 1/64
+    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + ["mechanics.min_step=0.015625", f"mechanics.penalty={k * 100 / 15}"])
                 for k in (1, 10, 100, 1000, 10000)],
     "inversion": [("alpha_ac -0.13 (det Fa -> 0.025)", "vfi_bean",
-                   # a failing increment costs newton_maxit assemblies: 12 is ample for a step that
-                   # converges (quadratic, 5-8 iterations here) and halves the cost of each failure
-                   ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.03",
-                    "mechanics.newton_maxit=12"])],
+                   ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.03"])],
     "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean", BASE + GUARD + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
                   for mat in ("svk", "neo_hookean")],
     "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean", BASE + GUARD + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],

@@ -203,8 +203,10 @@ CONVERGENCE = [
 
 1. The paper's Appendix on the annulus 0.9 <= r <= 1: the electric radial coordinate r_h and the
    one-parameter Galerkin value a_h of u_h = a_h ln(r_h) + b_h (boundary fluxes 1 and -0.9).
-2. V3 on a thick sphere shell by uniform h-, p- and adaptive refinement (ZZ estimator, Dörfler
-   marking): true and estimated error against ndof and against wall time."""),
+2. V3 on a thick sphere shell by uniform h-, p-, adaptive h- and hp-refinement (ZZ estimator,
+   Dörfler marking; hp raises the order where grad V_h's hierarchical parts decay): true and
+   estimated error against ndof and against wall time, and the mid-surface drift at every step
+   against its closed form h / (4R)."""),
     new_code_cell("""import os, tempfile
 from pathlib import Path
 from IPython.display import Image, display
@@ -220,12 +222,15 @@ print(format_rows(rows, ["mesh", "order", "ndof", "a_h", "a_exact_rh", "a_exact"
     new_markdown_cell("""a_h converges to the value with the exact harmonic r_h (1D quadrature), not to -0.9: the
 difference, 8.3e-4, is the model error of using r_h in place of r."""),
     new_code_cell("""sphere = load_scene(Path("..") / "geometries" / "sphere_study.toml",
-                    ["study.levels=[0, 1]", "study.orders=[1, 2, 3]", "study.max_steps=3"] if SMALL else [])
+                    (["study.levels=[0, 1]", "study.orders=[1, 2, 3]", "study.max_steps=3"] if SMALL else [])
+                    + ['study.quantities=["midsurface_drift"]'])
 study = convergence_study(sphere, progress=lambda *_: None)
 plot_error_vs_cost(study, out / "error_vs_cost.png")
 display(Image(filename=str(out / "error_vs_cost.png")))
 print(verdict(study))
-print(format_rows(study, ["strategy", "step", "order", "ndof", "wall_s", "estimate", "error_h1", "efficiency"]))"""),
+print("closed-form drift/h:", sphere.geometry.h / (4 * sphere.geometry.R))
+print(format_rows(study, ["strategy", "step", "order", "ndof", "wall_s", "estimate", "error_h1", "efficiency",
+                          "mean_drift_over_h"]))"""),
 ]
 
 SWEEPS = [

@@ -161,11 +161,13 @@ def test_gbe_amplitude_below_minus_one_is_refused():
 
 @pytest.mark.slow
 def test_invagination_depth_converges_under_refinement():
-    """One uniform refinement of the default VFI bean (2 524 -> 20 192 tets): the depths agree to
-    the stated digits (see the closing note of issue 5 for the measured values)."""
+    """The default VFI bean's depth at P3 on the scene mesh (2 524 tets, 45 451 dofs) and at P2 after
+    one uniform refinement (20 192 tets, 100 981 dofs) agree to two digits (measured 0.7167 and
+    0.7138 µm, 0.4 %); the default P2 scene mesh is 9 % low (0.6485), a fast preview.
+    benchmarks/morphogenesis_convergence.py prints the table (~13 min)."""
     from workbench.pipeline import StageCache, run_scene
     depths = []
-    for refinements in (0, 1):
-        scene = load_scene(GEOMETRIES / "vfi_bean.toml", [f"mesh.refinements={refinements}"])
+    for overrides in (["order=3", "mechanics.order=3"], ["mesh.refinements=1"]):
+        scene = load_scene(GEOMETRIES / "vfi_bean.toml", overrides)
         depths.append(run_scene(scene, cache=StageCache(), progress=False).summary()["invagination_depth_um"])
-    assert abs(depths[1] - depths[0]) < 0.05 * abs(depths[1])
+    assert abs(depths[1] - depths[0]) < 0.01 * abs(depths[1])  # two digits: 0.71 µm

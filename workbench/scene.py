@@ -87,8 +87,8 @@ def _check_openings(g) -> None:
     if g.slit and g.pole_cut < 1.0:
         # the polar planes must cut through the cavity: beyond the inner surface's tip the axis
         # (where the angle is singular) runs through the material again
-        tips = {"ellipsoid": (g.a,), "bean": (getattr(g, "anterior", 0.0), getattr(g, "posterior", 0.0))}
-        limit = min((t - g.h / 2) / t for t in tips.get(g.kind, ()) or (1.0,))
+        tips = (g.anterior, g.posterior) if g.kind == "bean" else (g.a,)
+        limit = min((t - g.h / 2) / t for t in tips)
         if g.pole_cut >= limit:
             raise GeometryError(
                 f"geometry.pole_cut = {g.pole_cut!r}: the polar faces must open the cavity, pole_cut < "
