@@ -35,19 +35,25 @@ def zz_estimator(solution, mesh, order: int, element_orders=None):
     recovered flux has the solution's (possibly variable) order."""
     from ngsolve import GridFunction, InnerProduct, Integrate, TaskManager, VectorH1
 
-    from .potentials import set_element_orders
+    from .potentials import variable_order_space
 
     if element_orders is not None:
         order = int(max(element_orders))
     with TaskManager():
-        space = VectorH1(mesh, order=order)
-        if element_orders is not None:
-            set_element_orders(space, mesh, element_orders)
-        flux = GridFunction(space)
+        flux = GridFunction(variable_order_space(VectorH1, mesh, order, element_orders))
         flux.Set(solution.gradient)
         diff = flux - solution.gradient
         local = np.asarray(Integrate(InnerProduct(diff, diff), mesh, element_wise=True, order=2 * order + 2))
     return math.sqrt(max(local.sum(), 0.0)), local
+
+
+def true_h1_error(solution, exact, mesh, order: int) -> float:
+    """|V - V_h|_H1 against ``exact = (value, gradient)`` CFs (quadrature 2 order + 4: the exact
+    solutions are not polynomials)."""
+    from ngsolve import InnerProduct, Integrate
+
+    e = solution.gradient - exact[1]
+    return math.sqrt(Integrate(InnerProduct(e, e), mesh, order=2 * order + 4))
 
 
 def dorfler_mark(local: np.ndarray, bulk: float) -> np.ndarray:
@@ -135,8 +141,7 @@ def adaptive_solve(mesh, order: int, solve, exact=None, bulk: float = 0.5, tol: 
         if orders is not None:
             row["mean_order"] = float(orders.mean())
         if exact is not None:
-            e = sol.gradient - exact[1]
-            row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mesh, order=2 * p_max + 4))
+            row["error_h1"] = true_h1_error(sol, exact, mesh, p_max)
             row["efficiency"] = eta / row["error_h1"] if row["error_h1"] > 0 else float("nan")
         if measure is not None:  # the scene's quantities are not part of the method's cost
             t0 = time.perf_counter()

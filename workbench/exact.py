@@ -83,7 +83,7 @@ def exact_angular_potential(g):
     None elsewhere."""
     from ngsolve import CF, IfPos, atan2, x, y
 
-    if g.kind != "ellipsoid" or not g.slit or g.b != g.c or g.pole_cut >= 1:
+    if g.kind != "ellipsoid" or not g.slit or g.b != g.c:  # a slit implies open poles (validation)
         return None
     angle = atan2(y, x)
     rho2 = x * x + y * y

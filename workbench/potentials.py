@@ -70,6 +70,16 @@ def choose_method(spec, ndof: int, order: int = 2) -> str:
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
 
 
+def variable_order_space(space, mesh, order: int, element_orders=None, **flags):
+    """``space(mesh, order=order, **flags)``; with ``element_orders`` (one int per tetrahedron) the
+    same space at the largest of them, lowered element by element (:func:`set_element_orders`)."""
+    if element_orders is None:
+        return space(mesh, order=order, **flags)
+    fes = space(mesh, order=int(max(element_orders)), **flags)
+    set_element_orders(fes, mesh, element_orders)
+    return fes
+
+
 def set_element_orders(fes, mesh, element_orders) -> None:
     """Variable polynomial order: each tetrahedron gets ``element_orders[el.nr]``, each edge and face
     the largest order of the elements around it (the maximum rule keeps every element's full
@@ -112,9 +122,7 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict 
     t0 = time.perf_counter()
     if element_orders is not None:
         order = int(max(element_orders))
-    fes = H1(mesh, order=order, dirichlet="|".join(rx(k) for k in dirichlet))
-    if element_orders is not None:
-        set_element_orders(fes, mesh, element_orders)
+    fes = variable_order_space(H1, mesh, order, element_orders, dirichlet="|".join(rx(k) for k in dirichlet))
     u, v = fes.TnT()
     # With a lifting, the forcing -a(G_h, v) lives on other spaces than the bilinear form and the
     # two must be integrated alike and accurately: with the default rules, bisected curved elements
@@ -131,9 +139,7 @@ def solve_laplace(mesh, order: int, dirichlet: dict, solver_spec, lifting: dict 
         if lifting:
             for name, g in lifting.items():
                 region = mesh.Materials(rx(name))
-                space = H1(mesh, order=order, definedon=region)
-                if element_orders is not None:
-                    set_element_orders(space, mesh, element_orders)
+                space = variable_order_space(H1, mesh, order, element_orders, definedon=region)
                 lifted[name] = GridFunction(space, name=f"lifting_{name}")
                 lifted[name].Set(g)
                 f += -grad(lifted[name]) * grad(v) * dx(definedon=region, bonus_intorder=bonus)
@@ -209,13 +215,29 @@ class ThicknessPotential(LaplaceSolution):
         return out
 
 
+def laplace_problem(potential: str, mesh, geometry) -> dict:
+    """The data of a potential as :func:`solve_laplace` keywords: ``thickness`` V3 = +-h/2 on the
+    outer/inner face (Eq. 19), ``theta`` V_theta with its 2 pi lifting and zero mean on the slit
+    (Eq. 27), ``z`` V_z = z on the polar faces (Eq. 28); natural conditions elsewhere."""
+    if potential == "thickness":
+        plus, minus = THICKNESS_FACES[geometry.kind]
+        return {"dirichlet": {plus: geometry.h / 2, minus: -geometry.h / 2}}
+    if potential == "theta":
+        return {"dirichlet": {}, "lifting": angle_lifting(sorted(set(mesh.GetMaterials()))),
+                "zero_mean_on": "slit"}
+    if potential == "z":
+        z_minus, z_plus = geometry.pole_z
+        return {"dirichlet": {"pole-": z_minus, "pole+": z_plus}}
+    raise ValueError(f"unknown potential {potential!r}: thickness, theta or z")
+
+
 def thickness_potential(mesh_result, scene) -> ThicknessPotential:
     """V3 = +h/2 on the outer face, -h/2 on the inner one, natural on lateral faces (Eq. 19)."""
     from ngsolve import Integrate, TaskManager, grad
 
     h = scene.geometry.h
-    plus, minus = THICKNESS_FACES[scene.kind]
-    sol = solve_laplace(mesh_result.mesh, scene.order, {plus: h / 2, minus: -h / 2}, scene.solver)
+    sol = solve_laplace(mesh_result.mesh, scene.order, solver_spec=scene.solver,
+                        **laplace_problem("thickness", mesh_result.mesh, scene.geometry))
     t0 = time.perf_counter()
     with TaskManager():
         energy = Integrate(grad(sol.gf) * grad(sol.gf), mesh_result.mesh, order=2 * scene.order)
@@ -238,16 +260,14 @@ def angular_potential(mesh_result, scene) -> LaplaceSolution:
     """V_theta (Eq. 27): harmonic, [V_theta] = 2 pi across the slit with continuous flux, natural on
     every face, zero mean on the slit from above. Lifting + continuous correction: for a surface of
     revolution about z the correction vanishes and V_theta = theta exactly."""
-    mesh = mesh_result.mesh
-    materials = sorted(set(mesh.GetMaterials()))
-    return solve_laplace(mesh, scene.order, {}, scene.solver, lifting=angle_lifting(materials),
-                         zero_mean_on="slit")
+    return solve_laplace(mesh_result.mesh, scene.order, solver_spec=scene.solver,
+                         **laplace_problem("theta", mesh_result.mesh, scene.geometry))
 
 
 def axial_potential(mesh_result, scene) -> LaplaceSolution:
     """V_z (Eq. 28): V_z = z of the face on the polar faces pole- and pole+, natural elsewhere."""
-    z_minus, z_plus = scene.geometry.pole_z
-    return solve_laplace(mesh_result.mesh, scene.order, {"pole-": z_minus, "pole+": z_plus}, scene.solver)
+    return solve_laplace(mesh_result.mesh, scene.order, solver_spec=scene.solver,
+                         **laplace_problem("z", mesh_result.mesh, scene.geometry))
 
 
 def meridional_potential(mesh_result, scene) -> LaplaceSolution:

@@ -101,33 +101,18 @@ STRATEGIES = ("h", "p", "adaptive", "hp")
 
 def study_problem(scene):
     """What a convergence study solves: ``(solve(mesh, order, element_orders=None) -> LaplaceSolution,
-    exact (value, gradient) CFs or None)`` for ``scene.study.potential`` (thickness: V3, Eq. 19;
-    theta: V_theta with the 2 pi lifting, Eq. 27; z: V_z, Eq. 28)."""
+    exact (value, gradient) CFs or None)`` for ``scene.study.potential`` (the data of
+    :func:`workbench.potentials.laplace_problem`)."""
     from .exact import exact_angular_potential, exact_thickness_potential
-    from .geometry import THICKNESS_FACES
-    from .potentials import angle_lifting, solve_laplace
+    from .potentials import laplace_problem, solve_laplace
 
-    g = scene.geometry
     potential = scene.study.potential
-    if potential == "thickness":
-        plus, minus = THICKNESS_FACES[scene.kind]
-        values = {plus: g.h / 2, minus: -g.h / 2}
-        exact = exact_thickness_potential(g)
-    elif potential == "z":
-        z_minus, z_plus = g.pole_z
-        values = {"pole-": z_minus, "pole+": z_plus}
-        exact = None
-    else:
-        exact = exact_angular_potential(g)
-
-        def solve(mesh, order, element_orders=None):
-            materials = sorted(set(mesh.GetMaterials()))
-            return solve_laplace(mesh, order, {}, scene.solver, lifting=angle_lifting(materials),
-                                 zero_mean_on="slit", element_orders=element_orders)
-        return solve, exact
+    closed_form = {"thickness": exact_thickness_potential, "theta": exact_angular_potential}.get(potential)
+    exact = closed_form(scene.geometry) if closed_form else None
 
     def solve(mesh, order, element_orders=None):
-        return solve_laplace(mesh, order, values, scene.solver, element_orders=element_orders)
+        return solve_laplace(mesh, order, solver_spec=scene.solver, element_orders=element_orders,
+                             **laplace_problem(potential, mesh, scene.geometry))
     return solve, exact
 
 
@@ -163,7 +148,7 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
 
     from ngsolve import Integrate, InnerProduct
 
-    from .estimators import adaptive_solve, zz_estimator
+    from .estimators import adaptive_solve, true_h1_error, zz_estimator
     from .exact import exact_capacitance
     from .geometry import mesh_scene
 
@@ -199,12 +184,10 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
                "estimate_s": t_est, "estimate": eta,
                "energy": Integrate(InnerProduct(sol.gradient, sol.gradient), mr.mesh, order=2 * s.order)}
         if exact is not None:
-            e = sol.gradient - exact[1]
-            row["error_h1"] = math.sqrt(Integrate(InnerProduct(e, e), mr.mesh, order=2 * s.order + 4))
+            row["error_h1"] = true_h1_error(sol, exact, mr.mesh, s.order)
             row["efficiency"] = eta / row["error_h1"]
-        t1 = time.perf_counter()
+        row["wall_s"] = time.perf_counter() - t0  # the method's cost: measured before the quantities
         row.update(measure(mr.mesh, sol))
-        row["wall_s"] = time.perf_counter() - t0 - (time.perf_counter() - t1)  # the method's cost only
         finish(row)
 
     if "h" in kinds:
