@@ -67,7 +67,7 @@ def cli(*args, cwd=ROOT):
                           text=True, timeout=300)
 
 
-def test_cli_run_writes_summary_vtu_png(tmp_path):
+def test_cli_run_writes_summary_and_vtu_and_draws_only_when_asked(tmp_path):
     out = tmp_path / "run"
     proc = cli("run", "geometries/sphere.toml", "--set", "order=2", "--set", "mesh.min_layers=1",
                "--out", str(out))
@@ -81,10 +81,23 @@ def test_cli_run_writes_summary_vtu_png(tmp_path):
     assert set(summary["mid_surface"]) >= {"max_drift_over_h", "mean_drift_over_h"}
     assert set(summary["normal_angle_deg"]) == {"max", "mean"}
     assert summary["timings"]["total"] >= summary["timings"]["solve"] > 0
-    assert (out / "sphere.vtu").stat().st_size > 0 and (out / "sphere.png").stat().st_size > 0
+    assert not (out / "sphere.png").exists()  # the scene does not ask for a picture (viz.png)
     import pyvista
     grid = pyvista.read(out / "sphere.vtu")
     assert {"V3", "n0", "V1", "V2"} <= set(grid.point_data.keys())
+    # V3 = +-h/2 on the faces (h = 15): the file holds the solution, not just a shape
+    assert grid.point_data["V3"].max() == pytest.approx(7.5, abs=1e-9)
+    assert grid.point_data["V3"].min() == pytest.approx(-7.5, abs=1e-9)
+    mid = pyvista.read(out / "sphere_mid.vtu")
+    # one closed triangulated sphere: Euler's V - E + F = 2 with E = 3F/2 gives F = 2V - 4
+    assert mid.n_points == summary["points"] and mid.n_cells == 2 * mid.n_points - 4
+    assert {"n0", "drift_over_h"} <= set(mid.point_data.keys())
+    assert abs(mid.area / summary["area"] - 1) < 1e-12
+    proc = cli("run", "geometries/sphere.toml", "--set", "order=2", "--set", "mesh.min_layers=1", "--png",
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "sphere.png").stat().st_size > 10_000
+    assert str(out / "sphere.png") in json.loads((out / "summary.json").read_text())["files"]
 
 
 @pytest.mark.parametrize("args, text", [

@@ -113,7 +113,8 @@ def test_a_successful_run_removes_the_stale_state_of_an_earlier_one(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert not stale.exists()
-    assert (tmp_path / "sphere.png").read_bytes() != b"old picture"
+    # the scene draws no picture: the old one must not pass for this run's
+    assert not (tmp_path / "sphere.png").exists()
 
 
 # ---- sweeps that heal

@@ -1,7 +1,7 @@
 """The command line: ``workbench run``, ``workbench study``, ``workbench sweep``.
 
-``run`` prints a short table and writes DIR/summary.json, DIR/<scene>.vtu (ParaView) and
-DIR/<scene>.png. Exit statuses: 0 done, 2 bad input (a message naming the value; nothing was
+``run`` prints a short table and writes DIR/summary.json, DIR/<scene>.vtu and <scene>_mid.vtu
+(ParaView) and, where the scene asks for it (``viz.png = true``, or ``--png``), DIR/<scene>.png. Exit statuses: 0 done, 2 bad input (a message naming the value; nothing was
 meshed), 3 a load path stopped early (its last converged state saved), 4 the time limit ran out
 (what finished saved), 130 interrupted (Ctrl-C or SIGTERM; what finished saved), 1 an unexpected
 error (a bug: please report the traceback).
@@ -130,7 +130,7 @@ def run(args) -> int:
     from .pipeline import run_scene
 
     t_start = time.perf_counter()
-    scene = load_scene(args.scene, args.set)
+    scene = load_scene(args.scene, args.set + (["viz.png=true"] if args.png else []))
     out = output_folder(args.out, scene.name)
     check_element_budget(scene)  # refuse a runaway mesh before any stage runs
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
@@ -151,18 +151,7 @@ def run(args) -> int:
         files, state_path = write_morphogenesis(results, out)
         written += files
     elif results.mesh is not None and not args.no_files:
-        from .viz import render, result_grid, write_vtu
-
-        grid = result_grid(results)
-        written.append(write_vtu(grid, out / f"{scene.name}.vtu"))
-        surface = results.middle_surface.surface if results.middle_surface is not None else None
-        if surface is not None:
-            written.append(write_vtu(surface.cast_to_unstructured_grid(), out / f"{scene.name}_mid.vtu"))
-        png = out / f"{scene.name}.png"
-        render(grid, scalars="V3" if results.thickness_potential is not None else None,
-               surface=surface, vectors="n0", path=png,
-               title=f"{scene.name}: thickness potential V3 (cut y = 0)")
-        written.append(png)
+        written += write_fields(results, out)
     summary["timings"]["output"] = time.perf_counter() - t0
     # total: every stage of the run, drawing and files included (imports excluded)
     summary["timings"]["total"] += summary["timings"]["output"]
@@ -202,8 +191,34 @@ def _stopped(exc, scene, out: Path, seconds: float, no_files: bool) -> int:
     return EXIT_TIME
 
 
+def write_fields(results, out: Path) -> list:
+    """The potentials and frames on the subdivided curved mesh (<scene>.vtu), the middle surface
+    (<scene>_mid.vtu) and, if the scene asks for it (``viz.png``), the picture (<scene>.png).
+    VTK and pyvista are imported only to draw (0.8 s of imports and 0.6 s of rendering: measured)."""
+    from . import vtu
+    from .viz import result_arrays, write_vtu
+
+    scene = results.scene
+    grid = result_arrays(results)
+    written = [write_vtu(grid, out / f"{scene.name}.vtu", compress=scene.viz.compress_vtu)]
+    mid = results.middle_surface
+    if mid is not None:
+        written.append(vtu.write_vtu(out / f"{scene.name}_mid.vtu", mid.points, mid.triangles, mid.point_data,
+                                     compress=scene.viz.compress_vtu))
+    if scene.viz.png:
+        from .viz import render
+
+        png = out / f"{scene.name}.png"
+        render(grid, scalars="V3" if results.thickness_potential is not None else None,
+               surface=mid.surface if mid is not None else None, vectors="n0", path=png,
+               title=f"{scene.name}: thickness potential V3 (cut y = 0)")
+        written.append(png)
+    return written
+
+
 def write_morphogenesis(results, out: Path) -> list:
-    """The load path as a ParaView series (steps/<scene>.pvd), PNG frames of the cross-section,
+    """The load path as a ParaView series (steps/<scene>.pvd), PNG frames of the cross-section
+    (``viz.png``),
     the furrow profile (VFI) and, if the path stopped early, the last converged state (.npz,
     :func:`workbench.mechanics.load_state`). Returns (files, the state's path or None)."""
     import csv
@@ -217,7 +232,7 @@ def write_morphogenesis(results, out: Path) -> list:
     count = min(len(states), max(scene.mechanics.frames, 1))
     picks = sorted({round(i * (len(states) - 1) / max(count - 1, 1)) for i in range(count)})
     z_cut = scene.active.center_z
-    for k in picks:
+    for k in picks if scene.viz.png else []:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
         render_state(m, png, z_cut=z_cut, scale=5.0,
@@ -315,12 +330,13 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"workbench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    p_run = sub.add_parser("run", help="run a scene's stages and write summary.json, VTU and PNG")
+    p_run = sub.add_parser("run", help="run a scene's stages and write summary.json, VTU (and PNG)")
     p_run.add_argument("scene", help="scene TOML file, e.g. geometries/ellipsoid.toml")
     p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scene value, e.g. --set geometry.h=10 --set order=3")
     p_run.add_argument("--out", help="output folder (default out/<scene name>)")
     p_run.add_argument("--no-files", action="store_true", help="summary.json only, no VTU/PNG")
+    p_run.add_argument("--png", action="store_true", help="draw the PNG as well (the same as --set viz.png=true)")
     p_run.add_argument("--time-limit", type=float, metavar="SECONDS",
                        help="stop the run after this many seconds (exit status 4), keeping what finished")
     p_study = sub.add_parser("study", help="run a scene's [study] and write study.csv")

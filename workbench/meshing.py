@@ -114,37 +114,65 @@ def thickness_layers(mesh: "Mesh", faces: tuple[str, str]) -> dict:
     One layer of tetrahedra gives 1 everywhere; each refinement doubles it, except at vertices
     next to faces that cross the thickness (slit, cuts, lateral faces), whose triangulation keeps
     edges joining the two faces directly: the median is the robust figure."""
-    import scipy.sparse as sp
-    from ngsolve import BND
-    from scipy.sparse.csgraph import shortest_path
-
     ngm = mesh.ngmesh
     if mesh.dim == 3:
         cells = ngm.Elements3D().NumPy()["nodes"][:, :4].astype(np.int64) - 1  # netgen counts from 1
+        top, bottom = _face_vertices(mesh, faces)
     else:
         cells = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
-    nv = mesh.nv
+        top, bottom = _boundary_vertices_2d(mesh, faces)
+    if not len(top) or not len(bottom):
+        return {"min": 0.0, "p5": 0.0, "median": 0.0, "mean": 0.0}
+    corners = cells.shape[1]
+    pairs = [(i, j) for i in range(corners) for j in range(i + 1, corners)]
+    # mesh edges, both directions (duplicates from neighbouring elements do no harm)
+    tails = np.concatenate([cells[:, i] for i, j in pairs] + [cells[:, j] for i, j in pairs])
+    heads = np.concatenate([cells[:, j] for i, j in pairs] + [cells[:, i] for i, j in pairs])
+    # breadth-first from the whole first face at once, one vectorized sweep over the edges per level
+    # (scipy's shortest_path cost an import and 0.4 s on the default mesh: measured)
+    dist = np.full(mesh.nv, -1, dtype=np.int64)
+    dist[top] = 0
+    level = 0
+    while (dist[bottom] < 0).any():
+        reached = np.zeros(mesh.nv, dtype=bool)
+        reached[heads[dist[tails] == level]] = True
+        new = reached & (dist < 0)
+        if not new.any():  # the second face is not connected to the first
+            break
+        level += 1
+        dist[new] = level
+    d = dist[bottom].astype(float)
+    d = d[d >= 0]
+    if not len(d):
+        return {"min": 0.0, "p5": 0.0, "median": 0.0, "mean": 0.0}
+    return {"min": float(d.min()), "p5": float(np.percentile(d, 5)), "median": float(np.median(d)),
+            "mean": float(d.mean())}
+
+
+def _face_vertices(mesh: "Mesh", faces: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex numbers (from 0) of the surface triangles named ``faces[0]`` and ``faces[1]``."""
+    ngm = mesh.ngmesh
+    triangles = ngm.Elements2D().NumPy()
+    index = triangles["index"]
+    names = {i: ngm.FaceDescriptor(int(i)).bcname for i in np.unique(index)}
+    nodes = triangles["nodes"][:, :3].astype(np.int64) - 1
+    picked = []
+    for face in faces:
+        mine = np.isin(index, [i for i, name in names.items() if name == face])
+        picked.append(np.unique(nodes[mine]))
+    return picked[0], picked[1]
+
+
+def _boundary_vertices_2d(mesh: "Mesh", faces: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
+    from ngsolve import BND
+
     top, bottom = set(), set()
     for el in mesh.Elements(BND):
         if el.mat == faces[0]:
             top.update(v.nr for v in el.vertices)
         elif el.mat == faces[1]:
             bottom.update(v.nr for v in el.vertices)
-    if not top or not bottom:
-        return {"min": 0.0, "p5": 0.0, "median": 0.0, "mean": 0.0}
-    corners = cells.shape[1]
-    pairs = [(i, j) for i in range(corners) for j in range(i + 1, corners)]
-    rows = np.concatenate([cells[:, i] for i, _ in pairs])
-    cols = np.concatenate([cells[:, j] for _, j in pairs])
-    # one extra "source" vertex joined to the whole first face: a multi-source BFS in one call
-    src = np.fromiter(top, dtype=np.int64)
-    rows = np.concatenate([rows, np.full(len(src), nv)])
-    cols = np.concatenate([cols, src])
-    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv + 1, nv + 1)).tocsr()
-    dist = shortest_path(graph, directed=False, unweighted=True, indices=[nv])[0] - 1.0
-    d = dist[np.fromiter(bottom, dtype=np.int64)]
-    return {"min": float(d.min()), "p5": float(np.percentile(d, 5)), "median": float(np.median(d)),
-            "mean": float(d.mean())}
+    return np.fromiter(top, dtype=np.int64), np.fromiter(bottom, dtype=np.int64)
 
 
 # a regular tetrahedron of edge s has the volume s^3 / (6 sqrt 2)

@@ -2,18 +2,20 @@
 method (Fig. 5).
 
 ``middle_surface(scene, mesh=..., thickness_potential=..., frames=...) -> MiddleSurface``: the
-isosurface as a triangle mesh (pyvista PolyData), its drift from the true middle surface (divided by
-h) and the angle between n0 and the true normal, where the shell knows its middle surface.
+isosurface as a triangle mesh (numpy arrays; a pyvista PolyData on demand), its drift from the true
+middle surface (divided by h) and the angle between n0 and the true normal, where the shell knows
+its middle surface.
 """
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .sampling import evaluate_at, evaluate_mapped, subdivided_tets
+from .sampling import evaluate_mapped, subdivided_tets
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyvista
@@ -22,19 +24,33 @@ if TYPE_CHECKING:  # pragma: no cover
     from .meshing import MeshResult
     from .potentials import ThicknessPotential
 
-__all__ = ["MiddleSurface", "middle_surface", "midsurface_drift", "extract_isosurface"]
+__all__ = ["MiddleSurface", "middle_surface", "midsurface_drift", "extract_isosurface", "marching_tets",
+           "to_polydata"]
 
 
 @dataclass(frozen=True)
 class MiddleSurface:
-    """The V3 = 0 surface (point data n0 and, where known, drift_over_h) and its statistics."""
+    """The V3 = 0 surface (point data n0 and, where known, drift_over_h) and its statistics.
 
-    surface: "pyvista.PolyData"
+    ``points`` (n, 3) and ``triangles`` (k, 3) are plain arrays (no VTK is imported to compute
+    them); ``surface`` is the same surface as a pyvista PolyData, built on first use."""
+
+    points: np.ndarray
+    triangles: np.ndarray
+    point_data: dict = field(default_factory=dict)
     drift: dict = field(default_factory=dict)
     normal_angle_deg: dict = field(default_factory=dict)
     reference: str | None = None
     exact_mean_drift_over_h: float | None = None
     timings: dict = field(default_factory=dict)
+
+    @functools.cached_property
+    def surface(self) -> "pyvista.PolyData":
+        return to_polydata(self.points, self.triangles, self.point_data)
+
+    @property
+    def area(self) -> float:
+        return float(_point_areas(self.points, self.triangles).sum())
 
     @property
     def drift_rel_error(self) -> float | None:
@@ -45,7 +61,7 @@ class MiddleSurface:
         return abs(self.drift["mean_drift_over_h"] / exact - 1)
 
     def summary(self) -> dict:
-        out = {"points": int(self.surface.n_points), "area": float(self.surface.area),
+        out = {"points": int(len(self.points)), "area": self.area,
                "reference": self.reference}
         if self.drift:
             out["mid_surface"] = dict(self.drift)
@@ -70,79 +86,146 @@ class MiddleSurface:
 DRIFT_WARNING = 0.25
 
 
-def _point_areas(surface) -> np.ndarray:
+def _point_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Area attached to each point: a third of each adjacent triangle (weights for means)."""
-    faces = surface.faces.reshape(-1, 4)[:, 1:]
-    p = surface.points[faces]
+    p = points[triangles]
     area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    weights = np.zeros(surface.n_points)
-    np.add.at(weights, faces.ravel(), np.repeat(area / 3, 3))
+    weights = np.zeros(len(points))
+    np.add.at(weights, triangles.ravel(), np.repeat(area / 3, 3))
     return weights
 
 
-def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton_steps: int = 2):
-    """V3 = 0 as a triangulated surface: marching tetrahedra on the curved subdivided mesh, then
-    ``newton_steps`` projections x <- x - V3 grad V3 / |grad V3|^2 of every vertex onto the discrete
-    isosurface (linear interpolation alone is off by O(spacing^2 * curvature)). With ``normal``
-    given, its values at the final points (before the last, second-order-small step) are returned.
-
-    Each vertex keeps the element and the reference coordinates it came from (the contour
-    interpolates them along its sub-tetrahedron's edge, inside one element), so the projection
-    steps evaluate in that element, dxi = J^-1 dx, without point location (which cost 0.6 s per
-    step for 64k points, measured)."""
+def to_polydata(points: np.ndarray, triangles: np.ndarray, point_data: dict | None = None):
+    """A pyvista PolyData of a triangle surface with its point fields."""
     import pyvista as pv
-    from ngsolve import CF, grad, x, y, z
+
+    faces = np.column_stack([np.full(len(triangles), 3), triangles]).ravel()
+    surface = pv.PolyData(np.asarray(points, dtype=float), faces=faces)
+    for name, values in (point_data or {}).items():
+        surface.point_data[name] = values
+    return surface
+
+
+def _case_table() -> dict[int, list[tuple[tuple[int, int], ...]]]:
+    """Marching tetrahedra: for each pattern of vertex signs (bit k set: vertex k has V >= 0), the
+    triangles of V = 0 as triples of crossed edges (local vertex pairs), in cyclic order."""
+    table = {}
+    for code in range(1, 15):
+        plus = [k for k in range(4) if code >> k & 1]
+        minus = [k for k in range(4) if not code >> k & 1]
+        if len(plus) in (1, 3):
+            lone, others = (plus[0], minus) if len(plus) == 1 else (minus[0], plus)
+            table[code] = [tuple((lone, o) for o in others)]
+        else:  # a quadrilateral p0-m0, p0-m1, p1-m1, p1-m0, split along one diagonal
+            (p0, p1), (m0, m1) = plus, minus
+            quad = [(p0, m0), (p0, m1), (p1, m1), (p1, m0)]
+            table[code] = [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+    return table
+
+
+_CASES = _case_table()
+# the same as arrays indexed by the sign pattern: crossed edges (16, 2, 3, 2) and triangle counts
+_EDGE_TABLE = np.full((16, 2, 3, 2), -1, dtype=np.int64)
+_TRIANGLES = np.zeros(16, dtype=np.int64)
+for _code, _triangles in _CASES.items():
+    _TRIANGLES[_code] = len(_triangles)
+    for _k, _triangle in enumerate(_triangles):
+        _EDGE_TABLE[_code, _k] = _triangle
+
+
+def marching_tets(xyz: np.ndarray, tets: np.ndarray, values: np.ndarray, merge_tol: float = 1e-6):
+    """The surface values = 0 of a field linear on each tetrahedron (vectorized marching tetrahedra).
+
+    Returns (points (n, 3), triangles (k, 3), edges (n, 2), weights (n,)): each point is
+    (1 - w) xyz[e0] + w xyz[e1] on the lattice edge (e0, e1), so any other per-point data
+    interpolates the same way. Triangles face the side values > 0. Points of different elements
+    that coincide (within ``merge_tol`` times the size of the box, ~5e-4 µm on the embryo) are
+    merged; triangles that collapse (a lattice point on or next to the surface) are dropped.
+    ``merge_tol`` >= 2^-21: the rounded coordinates share one int64 key."""
+    values = np.asarray(values, dtype=float)
+    positive = values >= 0
+    code = positive[tets] @ (1 << np.arange(4))
+    crossed = (code > 0) & (code < 15)
+    cut, code = tets[crossed], code[crossed]
+    if not len(cut):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    # every crossed tet gives its first triangle; the two-and-two cases a second one
+    local = _EDGE_TABLE[code]  # (m, 2, 3, 2) local vertex numbers, unused second triangles -1
+    second = _TRIANGLES[code] == 2
+    local = np.concatenate([local[:, 0], local[second, 1]])
+    owner = np.concatenate([np.arange(len(cut)), np.nonzero(second)[0]])
+    pairs = np.sort(cut[owner[:, None, None], local], axis=2)  # (k, 3, 2) lattice point pairs
+    tri_edges = pairs.reshape(-1, 2)
+    key, corner = np.unique(tri_edges[:, 0] * len(xyz) + tri_edges[:, 1], return_inverse=True)
+    edges = np.column_stack([key // len(xyz), key % len(xyz)])
+    triangles = corner.reshape(-1, 3)
+    v0, v1 = values[edges[:, 0]], values[edges[:, 1]]
+    weights = v0 / (v0 - v1)
+    points = xyz[edges[:, 0]] + weights[:, None] * (xyz[edges[:, 1]] - xyz[edges[:, 0]])
+    # merge coincident points of neighbouring elements (their lattices agree on shared faces): one
+    # int64 key per point from its coordinates rounded to merge_tol of the box (2^21 cells a side)
+    low = xyz.min(axis=0)
+    scale = merge_tol * max(float(np.ptp(xyz, axis=0).max()), 1e-300)
+    cells = np.rint((points - low) / scale).astype(np.int64)
+    _, first, same = np.unique((cells[:, 0] << 42) | (cells[:, 1] << 21) | cells[:, 2], return_index=True,
+                               return_inverse=True)
+    same = same.ravel()
+    triangles = same[triangles]
+    keep = (triangles[:, 0] != triangles[:, 1]) & (triangles[:, 1] != triangles[:, 2]) & (triangles[:, 0] != triangles[:, 2])
+    triangles = triangles[keep]
+    points, edges, weights = points[first], edges[first], weights[first]
+    # orient every triangle towards values > 0: along the edge's direction from its negative end
+    p = points[triangles]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    e = edges[triangles[:, 0]]
+    uphill = (xyz[e[:, 1]] - xyz[e[:, 0]]) * np.sign(values[e[:, 1]] - values[e[:, 0]])[:, None]
+    flip = np.einsum("ij,ij->i", normal, uphill) < 0
+    triangles[flip, 1], triangles[flip, 2] = triangles[flip, 2].copy(), triangles[flip, 1].copy()
+    return points, triangles, edges, weights
+
+
+def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton_steps: int = 2):
+    """V3 = 0 as (points, triangles, n0 values or None): marching tetrahedra on the curved
+    subdivided mesh, then ``newton_steps`` projections x <- x - V3 grad V3 / |grad V3|^2 of every
+    vertex onto the discrete isosurface (linear interpolation alone is off by O(spacing^2 *
+    curvature)). With ``normal`` given, its values at the final points (before the last,
+    second-order-small step) are returned.
+
+    Each vertex keeps the element and the reference coordinates it came from (interpolated along
+    its lattice edge, inside one element), so the projection steps evaluate in that element,
+    dxi = J^-1 dx, without point location (which cost 0.6 s per step for 64k points, measured).
+    A vertex that steps past its element's face (by ~1e-3 of the element) keeps its element."""
+    from ngsolve import CF, TaskManager, grad, x, y, z
     from ngsolve.fem import specialcf
 
     xyz, tets, mapped = subdivided_tets(mesh, subdivision)
-    grid = pv.UnstructuredGrid({pv.CellType.TETRA: tets}, xyz)
-    grid.point_data["V3"] = evaluate_mapped(potential_gf, mapped)[:, 0]
-    # the mapped points carry their element and reference coordinates
-    grid.point_data["element"] = mapped["nr"].astype(float)
-    grid.point_data["xi"] = np.column_stack([mapped["x"], mapped["y"], mapped["z"]])
-    surface = grid.contour([0.0], scalars="V3").triangulate().clean()
-    points = np.array(surface.points, dtype=float)
+    v3 = evaluate_mapped(potential_gf, mapped)[:, 0]
+    points, triangles, edges, w = marching_tets(xyz, tets, v3)
     located = np.zeros(len(points), dtype=mapped.dtype)
     if len(points):
-        located[:] = mapped[0]
-        located["nr"] = np.rint(surface.point_data["element"]).astype(np.int32)
-    xi = np.array(surface.point_data["xi"], dtype=float) if len(points) else np.zeros((0, 3))
+        located[:] = mapped[edges[:, 0]]  # both ends of a lattice edge lie in one element
+    ref = np.column_stack([mapped[name] for name in ("x", "y", "z")])
+    xi = ref[edges[:, 0]] + w[:, None] * (ref[edges[:, 1]] - ref[edges[:, 0]]) if len(points) else np.zeros((0, 3))
     parts = [potential_gf, grad(potential_gf), specialcf.JacobianMatrix(3)] + ([normal] if normal is not None else [])
     fields = CF(tuple(parts)).Compile()
-    n_values = 13 + (3 if normal is not None else 0)
-    values = np.zeros((len(points), n_values))
-    # vertices whose step leaves their element: projected with point location instead (few)
-    outside = np.zeros(len(points), dtype=bool)
     coordinates = CF((x, y, z))
-    located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
-    for _ in range(newton_steps):
-        inside = ~outside
-        if inside.any():
-            values[inside] = np.asarray(fields(located[inside]), dtype=float).reshape(-1, n_values)
-        if outside.any():
-            values[outside] = evaluate_at(mesh, fields, points[outside])
+    values = np.zeros((len(points), 13 + (3 if normal is not None else 0)))
+    for _ in range(newton_steps if len(points) else 0):
+        located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
+        with TaskManager():  # evaluation in parallel: half the time on 2 cores (measured)
+            values = np.asarray(fields(located), dtype=float).reshape(len(points), -1)
         value, g, jac = values[:, 0], values[:, 1:4], values[:, 4:13].reshape(-1, 3, 3)
         dx = -(value / (g ** 2).sum(axis=1))[:, None] * g
         dx[~np.isfinite(dx).all(axis=1)] = 0.0
-        points[outside] += dx[outside]
-        step = np.zeros_like(xi)
-        step[inside] = np.linalg.solve(jac[inside], dx[inside][:, :, None])[:, :, 0]
-        xi_new = xi + step
-        # a vertex on an element face may step into the neighbour (tolerance: round-off of xi)
-        left = inside & ((xi_new < -1e-12).any(axis=1) | (xi_new.sum(axis=1) > 1 + 1e-12))
-        points[left] += dx[left]
-        outside |= left
-        xi = np.where(outside[:, None], xi, xi_new)
-        inside = ~outside
+        # a vertex on an element face may step a little past it: it stays with its element, whose
+        # polynomials extend smoothly (they differ from the neighbour's there by the jump of the
+        # normal derivative times a step of ~1e-3 of the element: far below the discretization error)
+        xi = xi + np.linalg.solve(jac, dx[:, :, None])[:, :, 0]
+    if len(points):
         located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
-        if inside.any():
-            points[inside] = np.asarray(coordinates(located[inside]), dtype=float).reshape(-1, 3)
-    surface.points = points
-    for name in ("element", "xi", "V3"):
-        if name in surface.point_data:
-            del surface.point_data[name]
+        points = np.asarray(coordinates(located), dtype=float).reshape(-1, 3)
     normal_values = values[:, 13:16] if normal is not None else None
-    return surface, normal_values
+    return points, triangles, normal_values
 
 
 def _drift_over_h(dist, weights, h) -> dict:
@@ -157,31 +240,31 @@ def midsurface_drift(mesh, potential_gf, geometry, subdivision: int = 2) -> dict
     distance, reference = geometry.middle_surface()
     if distance is None:
         raise ValueError(f"no known middle surface for {geometry.kind} geometry {geometry}")
-    surface, _ = extract_isosurface(mesh, potential_gf, max(subdivision, 1))
-    dist, _ = distance(np.asarray(surface.points))
-    return _drift_over_h(dist, _point_areas(surface), geometry.h)
+    points, triangles, _ = extract_isosurface(mesh, potential_gf, max(subdivision, 1))
+    dist, _ = distance(points)
+    return _drift_over_h(dist, _point_areas(points, triangles), geometry.h)
 
 
 def middle_surface(scene: Any, *, mesh: "MeshResult", thickness_potential: "ThicknessPotential",
                    frames: "Frames") -> MiddleSurface:
     """The V3 = 0 isosurface with n0 on it, and its deviation from the known middle surface."""
     t0 = time.perf_counter()
-    surface, n0 = extract_isosurface(mesh.mesh, thickness_potential.gf, max(scene.viz.subdivision, 1),
-                                     frames.normal)
-    points = np.asarray(surface.points)
-    surface.point_data["n0"] = n0
+    points, triangles, n0 = extract_isosurface(mesh.mesh, thickness_potential.gf, max(scene.viz.subdivision, 1),
+                                               frames.normal)
+    point_data = {"n0": n0}
     distance, reference = scene.geometry.middle_surface()
     drift, normal_angle = {}, {}
-    if distance is not None and surface.n_points:
+    if distance is not None and len(points):
         h = scene.geometry.h
         dist, normal = distance(points)
-        weights = _point_areas(surface)
+        weights = _point_areas(points, triangles)
         ok = np.isfinite(n0).all(axis=1)
         cosine = np.clip(np.abs(np.einsum("ij,ij->i", n0[ok], normal[ok])), 0.0, 1.0)
         angle = np.degrees(np.arccos(cosine))
-        surface.point_data["drift_over_h"] = dist / h
+        point_data["drift_over_h"] = dist / h
         drift = _drift_over_h(dist, weights, h)
         normal_angle = {"max": float(angle.max()), "mean": float(np.average(angle, weights=weights[ok]))}
-    return MiddleSurface(surface=surface, drift=drift, normal_angle_deg=normal_angle, reference=reference,
+    return MiddleSurface(points=points, triangles=triangles, point_data=point_data, drift=drift,
+                         normal_angle_deg=normal_angle, reference=reference,
                          exact_mean_drift_over_h=scene.geometry.exact_mean_drift_over_h(),
                          timings={"middle_surface": time.perf_counter() - t0})

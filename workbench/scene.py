@@ -11,7 +11,7 @@ A scene file looks like::
     [mesh]                # curvature_safety, maxh, min_layers, refinements
     [solver]              # method = "auto" | "direct" | "cg+bddc", tol, maxsteps
     [frames]              # kind = "robust" | "paper", degeneracy_tol
-    [viz]                 # subdivision
+    [viz]                 # subdivision, png, compress_vtu
     [amplitudes]          # named scalars for later stages (sliders); never trigger a re-solve
 
 Everything is checked here, before any meshing: an unknown key, a wrong type or a bad value raises
@@ -120,9 +120,14 @@ class FrameSpec:
 
 @dataclass(frozen=True)
 class VizSpec:
-    """Output: ``subdivision`` refines each curved element for drawing (0 = vertices only)."""
+    """Output: ``subdivision`` refines each curved element for drawing and for the middle surface
+    (0 = vertices only); ``png``: ``workbench run`` draws a picture as well as the VTU files (it
+    imports VTK's renderer and takes about 1.5 s, more than the default scene's solve);
+    ``compress_vtu``: zlib-compressed VTU (about half the size, ~0.3 s more on the default scene)."""
 
     subdivision: int = 2
+    png: bool = False
+    compress_vtu: bool = False
 
     def validate(self) -> None:
         if not 0 <= self.subdivision <= 6:

@@ -10,10 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
+from . import vtu
 from .sampling import evaluate_mapped, subdivided_tets, subdivided_triangles
 from .stages import POTENTIALS
+from .vtu import SampledGrid
 
-__all__ = ["to_pyvista", "result_grid", "write_vtu", "render", "render_isolines", "morphogenesis_fields",
+__all__ = ["sample_fields", "to_pyvista", "result_fields", "result_arrays", "result_grid", "write_vtu", "render", "render_isolines", "morphogenesis_fields",
            "write_time_series", "render_state", "nice_range", "arrow_glyphs"]
 
 
@@ -74,27 +76,30 @@ def _bar(scalars: str, values, unit: str = "", **extra) -> dict:
 UNITS = {"V3": "µm", "Vz": "µm", "u": "µm", "|u|": "µm", "drift_over_h": ""}
 
 
-def to_pyvista(mesh, fields: dict, subdivision: int = 2):
-    """An UnstructuredGrid of the curved mesh with each element split 2**subdivision times per
-    edge (points per element, so discontinuous fields like n0 stay exact at element level);
-    ``fields`` maps names to CoefficientFunctions."""
-    pv = _pyvista()
+def sample_fields(mesh, fields: dict, subdivision: int = 2) -> SampledGrid:
+    """The curved mesh with each element split 2**subdivision times per edge (points per element,
+    so discontinuous fields like n0 stay exact at element level) and ``fields`` (names to
+    CoefficientFunctions) evaluated at its points, as arrays (nothing of VTK is imported)."""
     if mesh.dim == 2:
         xyz, cells, mapped = subdivided_triangles(mesh, subdivision)
-        grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: cells}, xyz)
     else:
         xyz, cells, mapped = subdivided_tets(mesh, subdivision)
-        grid = pv.UnstructuredGrid({pv.CellType.TETRA: cells}, xyz)
+    data = {}
     for name, cf in fields.items():
         values = evaluate_mapped(cf, mapped)
-        grid.point_data[name] = values[:, 0] if values.shape[1] == 1 else values
-    return grid
+        data[name] = values[:, 0] if values.shape[1] == 1 else values
+    return SampledGrid(points=xyz, cells=cells, point_data=data)
 
 
-def result_grid(results):
-    """The grid of a pipeline :class:`~workbench.pipeline.Results`: every solved potential (V3,
-    Vtheta, Vz, Vphi, face-pair V1/V2), and n0, V1, V2 of the frame where computed (the frame's
-    tangents are named t1, t2 when face-pair potentials V1, V2 exist)."""
+def to_pyvista(mesh, fields: dict, subdivision: int = 2):
+    """:func:`sample_fields` as a pyvista UnstructuredGrid."""
+    return sample_fields(mesh, fields, subdivision).to_pyvista()
+
+
+def result_fields(results) -> dict:
+    """The fields of a pipeline :class:`~workbench.pipeline.Results` worth drawing: every solved
+    potential (V3, Vtheta, Vz, Vphi, face-pair V1/V2), and n0, V1, V2 of the frame where computed
+    (the frame's tangents are named t1, t2 when face-pair potentials V1, V2 exist)."""
     fields = {POTENTIALS[name].field: sol.value for name, sol in results.potentials.items()}
     if results.thickness_potential is not None:
         fields["V3"] = results.thickness_potential.gf
@@ -106,11 +111,25 @@ def result_grid(results):
         fields["n0"] = results.frames.normal
         fields["V1"] = results.frames.tangent1
         fields["V2"] = results.frames.tangent2
-    return to_pyvista(results.mesh.mesh, fields, results.scene.viz.subdivision)
+    return fields
 
 
-def write_vtu(grid, path) -> Path:
+def result_arrays(results) -> SampledGrid:
+    """:func:`result_fields` sampled on the scene's ``viz.subdivision``, as arrays."""
+    return sample_fields(results.mesh.mesh, result_fields(results), results.scene.viz.subdivision)
+
+
+def result_grid(results):
+    """:func:`result_arrays` as a pyvista UnstructuredGrid."""
+    return result_arrays(results).to_pyvista()
+
+
+def write_vtu(grid, path, compress: bool = False) -> Path:
+    """A :class:`~workbench.vtu.SampledGrid` (raw binary, or zlib with ``compress``) or any
+    pyvista dataset, to a VTU file."""
     path = Path(path)
+    if isinstance(grid, SampledGrid):
+        return vtu.write_vtu(path, grid.points, grid.cells, grid.point_data, compress=compress)
     path.parent.mkdir(parents=True, exist_ok=True)
     grid.save(str(path))
     return path
@@ -124,6 +143,8 @@ def render(grid, scalars: str | None = "V3", surface=None, vectors: str | None =
     surface (the middle surface) coloured by its drift / h, with arrows of ``vectors`` on it.
     Writes ``path`` (PNG) if given and returns the image as an (h, w, 3) array."""
     pv = _pyvista()
+    if isinstance(grid, SampledGrid):
+        grid = grid.to_pyvista()
     rows = 2 if surface is not None and surface.n_points else 1
     plotter = pv.Plotter(off_screen=True, shape=(rows, 1),
                          window_size=[window_size[0], window_size[1] * rows // 2])

@@ -21,7 +21,7 @@ def ellipsoid_distance(points, axes, iterations: int = 80):
     """Signed distance (positive outside) and outward unit normal of the nearest point on the
     ellipsoid sum (x_i / axes_i)^2 = 1. The nearest point is x_i = p_i a_i^2 / (a_i^2 + t) with t
     the root of F(t) = sum (p_i a_i / (a_i^2 + t))^2 - 1 on t > -min a_i^2 (F decreasing there);
-    safeguarded Newton with a bracket, vectorized."""
+    safeguarded Newton with a bracket, vectorized, until every t has converged (about 10 steps)."""
     p = np.asarray(points, dtype=float)
     a2 = np.asarray(axes, dtype=float) ** 2
     lo = np.full(len(p), -a2.min() * (1 - 1e-12))
@@ -34,7 +34,13 @@ def ellipsoid_distance(points, axes, iterations: int = 80):
         lo = np.where(fval > 0, t, lo)
         hi = np.where(fval <= 0, t, hi)
         step = t - fval / dval
-        t = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        # inclusive: at the root the Newton step lands on the bracket end it just moved (round-off)
+        t_new = np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
+        # converged to round-off everywhere (t ~ a^2 d / a: 1e-13 a^2 is 1e-13 a in the distance)
+        done = bool(np.all(np.abs(t_new - t) <= 1e-13 * a2.max()))
+        t = t_new
+        if done:
+            break
     nearest = p * a2 / (a2 + t[:, None])
     normal = nearest / a2
     normal /= np.linalg.norm(normal, axis=1)[:, None]

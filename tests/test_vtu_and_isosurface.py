@@ -1,0 +1,101 @@
+"""The VTU writer and the vectorized marching tetrahedra, on cases with exact answers."""
+import numpy as np
+import pytest
+
+from workbench.midsurface import marching_tets
+from workbench.vtu import SampledGrid, write_vtu
+
+
+def _cube_tets(n: int):
+    """The unit cube split into n^3 cubes of 6 positively oriented tetrahedra each (Kuhn), points
+    shared."""
+    g = np.linspace(0.0, 1.0, n + 1)
+    xyz = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    index = np.arange((n + 1) ** 3).reshape(n + 1, n + 1, n + 1)
+    # the 6 Kuhn tetrahedra of the unit cube: paths 0 -> e_a -> e_a + e_b -> (1, 1, 1)
+    from itertools import permutations
+    tets = []
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                for perm in permutations(range(3)):
+                    corner = [i, j, k]
+                    path = [index[tuple(corner)]]
+                    for axis in perm:
+                        corner[axis] += 1
+                        path.append(index[tuple(corner)])
+                    tets.append(path)
+    tets = np.array(tets)
+    p = xyz[tets]
+    flip = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) < 0
+    tets[flip, 1], tets[flip, 2] = tets[flip, 2].copy(), tets[flip, 1].copy()  # odd permutations
+    return xyz, tets
+
+
+def test_a_linear_field_gives_the_exact_plane_and_its_area():
+    """x + 2y + 3z = 3 cut from the unit cube: linear on every tetrahedron, so the surface is exact
+    (every point on the plane) and its area is the area of the plane's polygon in the cube."""
+    xyz, tets = _cube_tets(4)
+    values = xyz @ np.array([1.0, 2.0, 3.0]) - 3.0
+    points, triangles, edges, weights = marching_tets(xyz, tets, values)
+    assert np.abs(points @ np.array([1.0, 2.0, 3.0]) - 3.0).max() < 1e-12
+    p = points[triangles]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert (normal @ np.array([1.0, 2.0, 3.0]) > 0).all()  # every triangle faces values > 0
+    # z = (3 - x - 2y) / 3 lies in [0, 1] over the whole unit square: the polygon projects onto all of
+    # z = 0, so its area is 1 * |n| / n_z = sqrt(14) / 3
+    assert 0.5 * np.linalg.norm(normal, axis=1).sum() == pytest.approx(np.sqrt(14) / 3, rel=1e-12)
+    # interpolation weights reproduce the points from the lattice edges
+    again = xyz[edges[:, 0]] + weights[:, None] * (xyz[edges[:, 1]] - xyz[edges[:, 0]])
+    assert np.abs(again - points).max() < 1e-12
+
+
+def test_a_sphere_isosurface_is_closed_and_converges_at_second_order():
+    """|x - c|^2 - r^2 sampled linearly: a closed surface (every edge in two triangles, F = 2V - 4),
+    whose vertices lie within O(spacing^2) of the sphere."""
+    errors = []
+    for n in (8, 16):
+        xyz, tets = _cube_tets(n)
+        values = np.linalg.norm(xyz - 0.5, axis=1) - 0.3
+        points, triangles, _, _ = marching_tets(xyz, tets, values)
+        edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
+        _, count = np.unique(edges[:, 0] * len(points) + edges[:, 1], return_counts=True)
+        assert (count == 2).all()
+        assert len(triangles) == 2 * len(points) - 4
+        errors.append(np.abs(np.linalg.norm(points - 0.5, axis=1) - 0.3).max())
+    assert errors[1] < errors[0] / 3  # second order: 4x, slack for the pre-asymptotic coarse grid
+
+
+def test_nothing_crossed_gives_an_empty_surface():
+    xyz, tets = _cube_tets(2)
+    points, triangles, _, _ = marching_tets(xyz, tets, np.ones(len(xyz)))
+    assert points.shape == (0, 3) and triangles.shape == (0, 3)
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_vtu_files_read_back_exactly(tmp_path, compress):
+    pv = pytest.importorskip("pyvista")
+    xyz, tets = _cube_tets(3)
+    rng = np.random.default_rng(1)
+    fields = {"scalar": rng.normal(size=len(xyz)), "vector": rng.normal(size=(len(xyz), 3))}
+    path = write_vtu(tmp_path / "cube.vtu", xyz, tets, fields, compress=compress)
+    grid = pv.read(path)
+    assert np.array_equal(np.asarray(grid.points), xyz)
+    assert np.array_equal(grid.cells.reshape(-1, 5)[:, 1:], tets)
+    assert set(grid.celltypes) == {pv.CellType.TETRA}
+    for name, values in fields.items():
+        assert np.array_equal(np.asarray(grid.point_data[name]), values)
+    assert grid.volume == pytest.approx(1.0, rel=1e-12)  # positively oriented tetrahedra fill the cube
+    # triangles too, and the pyvista view of the same arrays
+    points, triangles, _, _ = marching_tets(xyz, tets, xyz[:, 2] - 0.5)
+    surface = pv.read(write_vtu(tmp_path / "plane.vtu", points, triangles, {}, compress=compress))
+    assert surface.area == pytest.approx(1.0, rel=1e-12)
+    assert SampledGrid(xyz, tets, fields).to_pyvista().volume == pytest.approx(1.0, rel=1e-12)
+
+
+def test_vtu_refuses_what_it_cannot_write(tmp_path):
+    xyz, tets = _cube_tets(1)
+    with pytest.raises(ValueError, match=r"\(k, 3\) triangles or \(k, 4\) tetrahedra"):
+        write_vtu(tmp_path / "bad.vtu", xyz, tets[:, :2])
+    with pytest.raises(ValueError, match="point field 'f' has 3 values for 8 points"):
+        write_vtu(tmp_path / "bad.vtu", xyz, tets, {"f": np.zeros(3)})
