@@ -125,25 +125,35 @@ def remove_stale_outputs(out: Path, scene_name: str) -> None:
 
 
 def run(args) -> int:
-    from . import runtime
+    from . import parallel, runtime
     from .meshing import check_element_budget
     from .pipeline import run_scene
 
     t_start = time.perf_counter()
     scene = load_scene(args.scene, args.set + (["viz.png=true"] if args.png else []))
-    out = output_folder(args.out, scene.name)
+    parallel.check_scene(scene)  # under mpirun: only what a distributed run computes
+    root = parallel.is_root()
+    out = output_folder(args.out, scene.name) if root else Path(args.out or Path("out") / scene.name)
     check_element_budget(scene)  # refuse a runaway mesh before any stage runs
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
         raise SceneError(f"--time-limit {args.time_limit!r}: must be a positive number of seconds")
-    remove_stale_outputs(out, scene.name)
+    if root:
+        remove_stale_outputs(out, scene.name)
+    if parallel.world() is not None:
+        parallel.world().barrier()  # the folder exists and is clean before any rank writes into it
     try:
         with runtime.interruptible(), runtime.budget(args.time_limit):
-            results = run_scene(scene)
+            results = run_scene(scene, progress=root)
     except (Interrupted, BudgetError) as exc:
         if not hasattr(exc, "results") or exc.results is None:  # refused before it ran
             raise
         return _stopped(exc, scene, out, time.perf_counter() - t_start, args.no_files)
     summary = results.summary()
+    summary["mpi_ranks"] = parallel.ranks()
+    if parallel.world() is not None:  # memory is per rank: rank 0 holds the whole mesh once, no elements
+        import resource
+        summary["peak_rss_mb_per_rank"] = parallel.world().gather(
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, root=0)
     t0 = time.perf_counter()
     written = []
     state_path = None
@@ -156,6 +166,8 @@ def run(args) -> int:
     # total: every stage of the run, drawing and files included (imports excluded)
     summary["timings"]["total"] += summary["timings"]["output"]
     summary["files"] = [str(p) for p in written]
+    if not root:  # rank 0 alone reports
+        return EXIT_OK
     (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
     print(table(summary))
     print(f"wrote {out / 'summary.json'}" + "".join(f", {p}" for p in written))
@@ -195,11 +207,13 @@ def write_fields(results, out: Path) -> list:
     """The potentials and frames on the subdivided curved mesh (<scene>.vtu), the middle surface
     (<scene>_mid.vtu) and, if the scene asks for it (``viz.png``), the picture (<scene>.png).
     VTK and pyvista are imported only to draw (0.8 s of imports and 0.6 s of rendering: measured)."""
-    from . import vtu
+    from . import parallel, vtu
     from .viz import result_arrays, write_vtu
 
     scene = results.scene
     grid = result_arrays(results)
+    if parallel.world() is not None:  # every rank its piece, rank 0 the file that joins them
+        return [vtu.write_pieces(out / f"{scene.name}.pvtu", grid, parallel.world(), compress=scene.viz.compress_vtu)]
     written = [write_vtu(grid, out / f"{scene.name}.vtu", compress=scene.viz.compress_vtu)]
     mid = results.middle_surface
     if mid is not None:
@@ -358,17 +372,24 @@ def main(argv=None) -> int:
         return {"run": run, "study": study, "sweep": sweep}[args.command](args)
     except Interrupted as exc:
         where = f" in stage {exc.stage}" if getattr(exc, "stage", None) else ""
-        print(f"workbench: interrupted{where} after {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        _say(f"workbench: interrupted{where} after {time.perf_counter() - t0:.1f} s")
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print(f"workbench: interrupted after {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        _say(f"workbench: interrupted after {time.perf_counter() - t0:.1f} s")
         return EXIT_INTERRUPTED
     except BudgetError as exc:
-        print(f"workbench: error: {exc}", file=sys.stderr)
+        _say(f"workbench: error: {exc}")
         return EXIT_TIME
     except WorkbenchError as exc:
-        print(f"workbench: error: {exc}", file=sys.stderr)
+        _say(f"workbench: error: {exc}")
         return EXIT_INPUT
+
+
+def _say(message: str) -> None:
+    """One line on stderr, from rank 0 only under MPI (every rank meets the same error)."""
+    from .parallel import is_root
+    if is_root():
+        print(message, file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -42,13 +42,14 @@ class MeshResult:
     refinements: int = 0
     quality: dict = field(default_factory=dict)
     generation: dict = field(default_factory=dict)
+    counts: dict = field(default_factory=dict)  # a distributed mesh: {"ne", "nv"} of the whole mesh
 
     @property
     def ne(self) -> int:
-        return self.mesh.ne
+        return self.counts.get("ne", self.mesh.ne)
 
     def summary(self) -> dict:
-        return {"ne": self.mesh.ne, "nv": self.mesh.nv, "curve_order": self.order,
+        return {"ne": self.ne, "nv": self.counts.get("nv", self.mesh.nv), "curve_order": self.order,
                 "refinements": self.refinements, "layers": self.layers, "quality": self.quality,
                 **self.generation}
 
@@ -74,7 +75,7 @@ def curved_quality(mesh: "Mesh", order: int) -> dict:
 
     from .sampling import evaluate_mapped, map_points, reference_lattice
 
-    if order <= 1:
+    if order <= 1 or mesh.ne == 0:  # (rank 0 of a distributed mesh holds no elements)
         return {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
     ref, _ = (reference_lattice(order + 2) if mesh.dim == 3 else _triangle_lattice(order + 2))
     det = Det(specialcf.JacobianMatrix(mesh.dim))
@@ -244,7 +245,10 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
         # a daemonic process (a Dask or multiprocessing pool worker) may not start children: there
         # Netgen runs in process, and the pool's own timeout is what bounds it
         import multiprocessing
-        in_worker_ok = not multiprocessing.current_process().daemon
+
+        from .parallel import world
+        # nor may an MPI rank fork safely (the MPI library's state is not fork-safe)
+        in_worker_ok = not multiprocessing.current_process().daemon and world() is None
         if in_worker_ok and (estimate["base_elements"] > WORKER_ELEMENTS or runtime.deadline() is not None):
             ngmesh = _generate_in_worker(shell, params, restrictions)
         else:
@@ -354,24 +358,23 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     ``check_orders``: the mesh must also not fold when curved at these orders (a p-study curves one
     mesh at several); it is returned curved at ``scene.order``. ``restrictions``: local sizes
     (rows x, y, z, h) for :func:`generate_mesh` (adaptive remeshing)."""
+    from .parallel import world
+
+    if world() is not None:
+        if check_orders or restrictions is not None:
+            raise ValueError("a distributed mesh is built for one order, without restrictions")
+        return _mesh_distributed(scene, world())
+    return _mesh_serial(scene, check_orders, restrictions)
+
+
+def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.ndarray | None = None) -> MeshResult:
     cs = scene.mesh.curvature_safety
     t_generate = t_refine = t_curve = t_check = 0.0
     for attempt in range(MAX_REGENERATIONS + 1):
         mesh, seconds = generate_mesh(scene, cs, restrictions)
         t_generate += seconds
-        faces = scene.geometry.thickness_faces
         t0 = time.perf_counter()
-        layers = thickness_layers(mesh, faces)
-        refinements = 0
-        while layers["median"] < scene.mesh.min_layers and refinements < 6:
-            mesh = uniform_refine(mesh)
-            refinements += 1
-            layers = thickness_layers(mesh, faces)
-        for _ in range(scene.mesh.refinements):
-            mesh = uniform_refine(mesh)
-            refinements += 1
-        if scene.mesh.refinements:
-            layers = thickness_layers(mesh, faces)
+        mesh, layers, refinements = _refine_to_layers(scene, mesh)
         t_refine += time.perf_counter() - t0
         quality = {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
         for order in sorted(set(check_orders) - {scene.order}) + [scene.order]:
@@ -393,3 +396,59 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     return MeshResult(mesh=mesh, order=scene.order, layers=layers, refinements=refinements, quality=quality,
                       generation=generation,
                       timings={"generate": t_generate, "refine": t_refine, "curve": t_curve, "quality": t_check})
+
+
+def _refine_to_layers(scene: Any, mesh: "Mesh") -> tuple["Mesh", dict, int]:
+    """Uniform refinements until ``mesh.min_layers`` elements span the thickness, then the extra
+    ``mesh.refinements``: (mesh, layers, refinements applied)."""
+    faces = scene.geometry.thickness_faces
+    layers = thickness_layers(mesh, faces)
+    refinements = 0
+    while layers["median"] < scene.mesh.min_layers and refinements < 6:
+        mesh = uniform_refine(mesh)
+        refinements += 1
+        layers = thickness_layers(mesh, faces)
+    for _ in range(scene.mesh.refinements):
+        mesh = uniform_refine(mesh)
+        refinements += 1
+    if scene.mesh.refinements:
+        layers = thickness_layers(mesh, faces)
+    return mesh, layers, refinements
+
+
+def _mesh_distributed(scene: Any, comm) -> MeshResult:
+    """Under MPI (docs/performance.md): rank 0 builds the serial mesh (generated, refined, curved,
+    checked and regenerated where curved elements fold: the very mesh a serial run uses), NGSolve
+    distributes a straight copy of it (rank 0 keeps none of its elements), and every rank curves
+    its part."""
+    import dataclasses
+
+    import netgen.meshing
+    from ngsolve import Mesh
+
+    t0 = time.perf_counter()
+    if comm.rank == 0:
+        serial = _mesh_serial(scene)
+        counts = {"ne": serial.mesh.ne, "nv": serial.mesh.nv}
+        # a mesh that was ever curved on rank 0 leaves it hanging in the parallel Mesh() (measured):
+        # the same mesh is generated again, straight (Netgen is deterministic), and distributed
+        straight, _ = generate_mesh(scene, serial.generation["curvature_safety"])
+        straight, _, _ = _refine_to_layers(scene, straight)
+        if straight.ne != serial.mesh.ne:
+            raise MeshingError(f"Netgen gave {straight.ne} elements the second time, {serial.mesh.ne} the first: "
+                               "the mesh to distribute is not the serial one")
+        ngmesh = straight.ngmesh.Distribute(comm)
+        described = dataclasses.replace(serial, mesh=None, counts=counts)
+    else:
+        described = None
+        ngmesh = netgen.meshing.Mesh.Receive(comm)
+    described = comm.bcast(described, root=0)
+    ngmesh.SetGeometry(scene.geometry.csg())  # the parts arrive without it; curving needs it
+    mesh = Mesh(ngmesh)
+    t1 = time.perf_counter()
+    mesh.Curve(scene.order)
+    t_curve = time.perf_counter() - t1
+    timings = dict(described.timings, distribute=t1 - t0 - sum(described.timings.values()),
+                   curve=described.timings.get("curve", 0.0) + t_curve)
+    return dataclasses.replace(described, mesh=mesh, timings=timings,
+                               generation=dict(described.generation, mpi_ranks=comm.size))

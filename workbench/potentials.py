@@ -91,13 +91,14 @@ RESIDUAL_WARNING = 1e-8
 def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -> dict:
     """Absolute and relative L2 and H1-seminorm errors against a closed form ``(value, gradient)``;
     relative to the exact solution's own norms on the mesh."""
-    from ngsolve import Integrate, InnerProduct, TaskManager
+    from ngsolve import InnerProduct, TaskManager
 
     from .exact import potential_errors
+    from .parallel import integrate
     err = potential_errors(solution, exact, mesh, order)
     with TaskManager():
-        l2 = math.sqrt(Integrate(exact[0] * exact[0], mesh, order=2 * order + 4))
-        h1 = math.sqrt(Integrate(InnerProduct(exact[1], exact[1]), mesh, order=2 * order + 4))
+        l2 = math.sqrt(integrate(exact[0] * exact[0], mesh, order=2 * order + 4))
+        h1 = math.sqrt(integrate(InnerProduct(exact[1], exact[1]), mesh, order=2 * order + 4))
     return {"l2": err["l2"], "h1": err["h1"], "l2_rel": err["l2"] / l2 if l2 else float("nan"),
             "h1_rel": err["h1"] / h1 if h1 else float("nan")}
 
@@ -112,6 +113,17 @@ def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
     if order == 1:
         return "direct"
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
+
+
+# above this many edge dofs in BDDC's wirebasket, its coarse problem costs more than it saves
+WIREBASKET_EDGE_DOFS_MAX = 1_000_000
+
+
+def wirebasket_with_edges(spec: "SolverSpec", mesh: "Mesh", order: int) -> bool:
+    """Whether BDDC's coarse space holds the edge dofs (``solver.wirebasket``, see SolverSpec)."""
+    if spec.wirebasket != "auto":
+        return spec.wirebasket == "edges"
+    return order > 3 and (order - 1) * mesh.nedge <= WIREBASKET_EDGE_DOFS_MAX
 
 
 def variable_order_space(space, mesh, order: int, element_orders=None, **flags):
@@ -189,7 +201,8 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
     t0 = time.perf_counter()
     if element_orders is not None:
         order = int(max(element_orders))
-    fes = variable_order_space(H1, mesh, order, element_orders, dirichlet="|".join(rx(k) for k in dirichlet))
+    fes = variable_order_space(H1, mesh, order, element_orders, dirichlet="|".join(rx(k) for k in dirichlet),
+                               wb_withedges=wirebasket_with_edges(solver_spec, mesh, order))
     u, v = fes.TnT()
     # With a lifting, the forcing -a(G_h, v) lives on other spaces than the bilinear form and the
     # two must be integrated alike and accurately: with the default rules, bisected curved elements
@@ -197,8 +210,11 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
     # 824.2 against 822.6; H1 error 1.46 after a refinement, 0.92 before); two extra orders fix it.
     bonus = 2 if lifting else 0
     a = BilinearForm(grad(u) * grad(v) * dx(bonus_intorder=bonus), condense=True)
-    method = choose_method(solver_spec, fes.ndof, order)
-    pre = Preconditioner(a, "bddc") if method == "cg+bddc" else None
+    from .parallel import world
+    # distributed (MPI), the sparse factorization does not run: CG + BDDC
+    method = "cg+bddc" if world() is not None else choose_method(solver_spec, fes.ndof, order)
+    coarse = {} if solver_spec.coarse == "default" else {"coarsetype": solver_spec.coarse}
+    pre = Preconditioner(a, "bddc", **coarse) if method == "cg+bddc" else None
     gf = GridFunction(fes)
     lifted = {}
     with TaskManager():
@@ -258,7 +274,7 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
         timings["solve"] = time.perf_counter() - t0
     if not math.isfinite(residual):
         raise SolverError(f"{method} solve produced a non-finite residual ({residual})")
-    return LaplaceSolution(gf=gf, ndof=fes.ndof, method=method, timings=timings, residual=residual,
+    return LaplaceSolution(gf=gf, ndof=fes.ndofglobal, method=method, timings=timings, residual=residual,
                            iterations=iterations, lifting=lifted or None, mesh=mesh, dirichlet=tuple(dirichlet))
 
 
@@ -335,12 +351,14 @@ def _solve(potential: str, scene: Any, mesh_result: "MeshResult") -> LaplaceSolu
 
 def thickness_potential(scene: Any, *, mesh: "MeshResult") -> ThicknessPotential:
     """V3 = +h/2 on the outer face, -h/2 on the inner one, natural on lateral faces (Eq. 19)."""
-    from ngsolve import Integrate, TaskManager, grad
+    from ngsolve import TaskManager, grad
+
+    from .parallel import integrate
 
     sol = _with_exact_errors(_solve("thickness", scene, mesh), "thickness", scene, mesh)
     t0 = time.perf_counter()
     with TaskManager():
-        energy = Integrate(grad(sol.gf) * grad(sol.gf), mesh.mesh, order=2 * scene.order)
+        energy = integrate(grad(sol.gf) * grad(sol.gf), mesh.mesh, order=2 * scene.order)
     timings = dict(sol.timings, capacitance=time.perf_counter() - t0)
     return ThicknessPotential(**dict(vars(sol), timings=timings), capacitance=energy / scene.geometry.h ** 2,
                               exact_capacitance=scene.geometry.exact_capacitance())

@@ -89,6 +89,8 @@ def evaluate_mapped(cf, mapped):
     cores, measured)."""
     from ngsolve import TaskManager
 
+    if len(mapped) == 0:  # (an empty part of a distributed mesh)
+        return np.zeros((0, cf.dim))
     with TaskManager():
         values = np.asarray(cf(mapped))
     return values.reshape(len(values), -1)

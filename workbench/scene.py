@@ -74,6 +74,8 @@ class MeshSpec:
 
 
 SOLVER_METHODS = ("auto", "direct", "cg+bddc")
+WIREBASKETS = ("auto", "vertices", "edges")
+BDDC_COARSE = ("default", "h1amg")
 
 
 @dataclass(frozen=True)
@@ -81,12 +83,21 @@ class SolverSpec:
     """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
     ``auto_threshold`` dofs and CG + BDDC above it. Measured crossover (benchmarks/thickness.py,
     Table 1 shell, 2 cores): one layer of elements, direct wins up to 2.2e5 dofs (2.8 s vs 3.2 s);
-    two layers, BDDC wins from 1e5 dofs (1.2 s vs 1.6 s; 2.6 s vs 5.1 s and half the memory at 2.2e5)."""
+    two layers, BDDC wins from 1e5 dofs (1.2 s vs 1.6 s; 2.6 s vs 5.1 s and half the memory at 2.2e5).
+
+    ``wirebasket``: BDDC's coarse space, the ``vertices`` only or the ``edges`` too; ``auto`` takes
+    vertices at order <= 3 or where the edge wirebasket would pass 1e6 dofs, edges otherwise
+    (measured, benchmarks/scaling.py: at order 3 and 1.6e6 dofs 20 s against 52 s and half the memory;
+    at order 5, 9.5e5 dofs, edges 15 s against 19 s). ``coarse``: how that coarse problem is
+    solved, NGSolve's ``default`` (a sparse factorization) or ``h1amg``. (NGSolve's
+    coarsetype="direct" is another, slow, path: 23 s against 0.85 s at 1e5 dofs, measured.)"""
 
     method: str = "auto"
     tol: float = 1e-12
     maxsteps: int = 2000
     auto_threshold: int = 200_000
+    wirebasket: str = "auto"
+    coarse: str = "default"
 
     def validate(self) -> None:
         if self.method not in SOLVER_METHODS:
@@ -97,6 +108,10 @@ class SolverSpec:
             raise SceneError(f"solver.maxsteps = {self.maxsteps!r}: must be >= 1")
         if self.auto_threshold < 0:
             raise SceneError(f"solver.auto_threshold = {self.auto_threshold!r}: must be >= 0")
+        if self.wirebasket not in WIREBASKETS:
+            raise SceneError(f"solver.wirebasket = {self.wirebasket!r}: must be one of {', '.join(WIREBASKETS)}")
+        if self.coarse not in BDDC_COARSE:
+            raise SceneError(f"solver.coarse = {self.coarse!r}: must be one of {', '.join(BDDC_COARSE)}")
 
 
 FRAME_KINDS = ("robust", "paper")

@@ -98,3 +98,26 @@ def write_vtu(path, points: np.ndarray, cells: np.ndarray, point_data: dict | No
             fh.write(blob)
         fh.write(b"\n</AppendedData>\n</VTKFile>\n")
     return path
+
+
+def write_pieces(path, grid: SampledGrid, comm, compress: bool = False) -> Path:
+    """A distributed grid (MPI): every rank with cells writes ``<stem>_<rank>.vtu`` beside ``path``,
+    rank 0 writes ``path`` (.pvtu), the ParaView file that reads the pieces as one grid. Returns
+    ``path``. Collective: every rank must call it."""
+    path = Path(path)
+    piece = path.with_name(f"{path.stem}_{comm.rank}.vtu")
+    if len(grid.cells):
+        write_vtu(piece, grid.points, grid.cells, grid.point_data, compress=compress)
+    written = comm.gather(piece.name if len(grid.cells) else None, root=0)
+    if comm.rank == 0:
+        fields = {name: 1 if np.ndim(v) == 1 else np.shape(v)[1] for name, v in grid.point_data.items()}
+        arrays = "\n".join(f'<PDataArray type="Float64" Name="{name}" NumberOfComponents="{k}"/>'
+                           for name, k in fields.items())
+        pieces = "\n".join(f'<Piece Source="{name}"/>' for name in written if name is not None)
+        path.write_text('<?xml version="1.0"?>\n<VTKFile type="PUnstructuredGrid" version="1.0" '
+                        'byte_order="LittleEndian" header_type="UInt64">\n<PUnstructuredGrid GhostLevel="0">\n'
+                        f'<PPointData>\n{arrays}\n</PPointData>\n'
+                        '<PPoints>\n<PDataArray type="Float64" NumberOfComponents="3"/>\n</PPoints>\n'
+                        f'{pieces}\n</PUnstructuredGrid>\n</VTKFile>\n')
+    comm.barrier()
+    return path

@@ -1,0 +1,132 @@
+"""How the V3 solve scales with the number of dofs, and which BDDC coarse space makes it scale.
+
+The Table 1 ellipsoid at order 3 on the curvature-safety-1 base mesh (one layer, curved elements
+kept as they are: this measures cost, not accuracy), refined uniformly 0..3 times: 1.4e4 to 5.7e6
+dofs. Every row runs in a fresh process (its peak memory is its own) through the workbench's own
+V3 stage with CG + BDDC, for each coarse space:
+
+- ``edges``: vertices and edges in the wirebasket, its coarse problem factorized (NGSolve's
+  default, and the workbench's before);
+- ``vertices`` (the workbench's default at order 3): the vertices only, factorized;
+- ``vertices, h1amg``: the vertices only, the coarse problem by NGSolve's H1 AMG.
+
+Prints the table (ndof, seconds per phase, iterations, peak memory) and the fitted exponents
+(seconds ~ ndof^k over the three largest sizes of each variant), writes
+benchmarks/results/scaling.json. Goal (issue #17): assembly with the preconditioner set-up and the
+solve grow like ndof^1.1 or better to >= 5e6 dofs.
+
+    python benchmarks/scaling.py [--max-refinements 3] [--skip-old-above 1000000]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import platform
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+VARIANTS = [("edges", {"wirebasket": "edges", "coarse": "default"}),
+            ("vertices", {"wirebasket": "vertices", "coarse": "default"}),
+            ("vertices, h1amg", {"wirebasket": "vertices", "coarse": "h1amg"})]
+
+
+def scene_for(refinements: int, solver: dict):
+    from workbench import scene_from_dict
+    return scene_from_dict({"kind": "ellipsoid", "order": 3, "needs": ["thickness_potential"],
+                            "geometry": {"a": 250.0, "b": 75.0, "c": 75.0, "h": 15.0},
+                            "mesh": {"curvature_safety": 1.0, "min_layers": 1, "refinements": refinements,
+                                     "curving": "keep", "max_elements": 1e7},
+                            "solver": dict(solver, method="cg+bddc")})
+
+
+def one_run(refinements: int, solver: dict, queue) -> None:
+    import resource
+
+    import ngsolve
+    from workbench.pipeline import StageCache, run_scene
+
+    ngsolve.SetNumThreads(2)
+    scene = scene_for(refinements, solver)
+    t0 = time.perf_counter()
+    res = run_scene(scene, StageCache(), progress=False)
+    wall = time.perf_counter() - t0
+    tp = res.thickness_potential
+    queue.put({"refinements": refinements, "ndof": tp.ndof, "ne": res.mesh.ne, "mesh_s": res.timings["mesh"],
+               "assemble_s": res.timings["assemble"], "solve_s": res.timings["solve"],
+               "capacitance_s": res.timings["capacitance"], "wall_s": wall, "iterations": tp.iterations,
+               "capacitance": tp.capacitance, "residual": tp.residual,
+               "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
+
+
+def run_isolated(refinements: int, solver: dict) -> dict:
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=one_run, args=(refinements, solver, queue))
+    proc.start()
+    while True:
+        try:
+            row = queue.get(timeout=5)
+            break
+        except Exception:  # queue.Empty: still running, or died
+            if not proc.is_alive():
+                raise SystemExit(f"the run with {refinements} refinements and {solver} died (exit {proc.exitcode})")
+    proc.join()
+    return row
+
+
+def exponent(rows: list[dict], key: str) -> float:
+    """Least-squares slope of log(seconds) against log(ndof) over the three largest rows."""
+    top = sorted(rows, key=lambda r: r["ndof"])[-3:]
+    if len(top) < 2:
+        return math.nan
+    xs = [math.log(r["ndof"]) for r in top]
+    ys = [math.log(r[key]) for r in top]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--max-refinements", type=int, default=3)
+    parser.add_argument("--skip-old-above", type=float, default=1e6,
+                        help="do not run the edge wirebasket above this many dofs (its coarse factor grows "
+                             "superlinearly: 4.2 GB and 52 s at 1.6e6 dofs, measured)")
+    args = parser.parse_args()
+    rows = []
+    print(f"{'variant':18s} {'ndof':>9s} {'mesh s':>7s} {'assemble+BDDC s':>16s} {'solve s':>8s} {'its':>4s} "
+          f"{'wall s':>7s} {'peak MB':>8s}", flush=True)
+    for name, solver in VARIANTS:
+        for refinements in range(args.max_refinements + 1):
+            previous = [r for r in rows if r["variant"] == name]
+            if previous and name.startswith("edges") and previous[-1]["ndof"] * 7.4 > args.skip_old_above:
+                print(f"{name:18s} (larger sizes not run: above {args.skip_old_above:.0e} dofs)", flush=True)
+                break
+            row = dict(run_isolated(refinements, solver), variant=name, **solver)
+            rows.append(row)
+            print(f"{name:18s} {row['ndof']:9d} {row['mesh_s']:7.2f} {row['assemble_s']:16.2f} "
+                  f"{row['solve_s']:8.2f} {row['iterations']:4d} {row['wall_s']:7.2f} {row['peak_rss_mb']:8.0f}",
+                  flush=True)
+    fits = {}
+    for name, _ in VARIANTS:
+        mine = [r for r in rows if r["variant"] == name]
+        fits[name] = {key: exponent(mine, key) for key in ("assemble_s", "solve_s", "wall_s", "peak_rss_mb")}
+        fits[name]["largest_ndof"] = max(r["ndof"] for r in mine)
+    print("\nexponents k in seconds ~ ndof^k (three largest sizes):")
+    for name, fit in fits.items():
+        print(f"  {name:18s} assemble+BDDC {fit['assemble_s']:.2f}, solve {fit['solve_s']:.2f}, "
+              f"wall {fit['wall_s']:.2f}, memory {fit['peak_rss_mb']:.2f} (up to {fit['largest_ndof']:.3g} dofs)")
+    default = fits["vertices"]
+    met = default["largest_ndof"] >= 5e6 and default["assemble_s"] <= 1.1 and default["solve_s"] <= 1.1
+    print(f"goal ndof^1.1 or better to >= 5e6 dofs (the default, vertices): {'met' if met else 'NOT met'}")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "scaling.json").write_text(json.dumps(
+        {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": 2, "rows": rows, "exponents": fits,
+         "goal": {"exponent_max": 1.1, "ndof_min": 5e6, "met": met}}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
