@@ -4,7 +4,8 @@ Alternates ``workbench run geometries/ellipsoid.toml`` (V3, frames, middle surfa
 the default scene draws no PNG) with ``benchmarks/bare_v3_script.py`` (the same mesh, order and
 V3 to the same capacitance, nothing else), each a fresh process, and reports the median wall
 time and peak memory of each, their ratios, and the workbench's own stage timings (medians).
-Also times the run with the PNG (``--png``) and with compressed VTU, for the record.
+Also times the run with the PNG (``--png``), with compressed VTU, with the coarser drawing and
+middle-surface lattice (``viz.subdivision = 1``) and without files (``--no-files``), for the record.
 Goal (issue #17): median wall ratio <= 1.0.
 
     python benchmarks/run_vs_script.py [--repeats 7]
@@ -55,6 +56,8 @@ def main() -> None:
         variants["workbench run"] = workbench + ["--out", f"{tmp}/default"]
         variants["workbench run --png"] = workbench + ["--png", "--out", f"{tmp}/png"]
         variants["workbench run, compressed VTU"] = workbench + ["--set", "viz.compress_vtu=true", "--out", f"{tmp}/z"]
+        variants["workbench run, viz.subdivision=1"] = workbench + ["--set", "viz.subdivision=1", "--out", f"{tmp}/s1"]
+        variants["workbench run --no-files"] = workbench + ["--no-files", "--out", f"{tmp}/nofiles"]
         for _ in range(args.repeats):  # alternate, so that drifts of the machine hit every variant alike
             for name, cmd in variants.items():
                 wall, mib, _ = run_child(cmd)
@@ -80,9 +83,9 @@ def main() -> None:
               "goal": {"wall_ratio_max": 1.0, "met": ratio <= 1.0, "wall_ratio": ratio}}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "run_vs_script.json").write_text(json.dumps(result, indent=2))
-    print(f"{'variant':34s} {'median s':>9s} {'min s':>7s} {'MiB':>7s} {'wall ratio':>10s} {'mem ratio':>9s}")
+    print(f"{'variant':36s} {'median s':>9s} {'min s':>7s} {'MiB':>7s} {'wall ratio':>10s} {'mem ratio':>9s}")
     for r in rows:
-        print(f"{r['variant']:34s} {r['median_wall_s']:9.3f} {r['min_wall_s']:7.3f} {r['peak_rss_mib']:7.0f} "
+        print(f"{r['variant']:36s} {r['median_wall_s']:9.3f} {r['min_wall_s']:7.3f} {r['peak_rss_mib']:7.0f} "
               f"{r['wall_ratio']:10.2f} {r['memory_ratio']:9.2f}")
     print("workbench stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()))
     print("files: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in sizes.items()))

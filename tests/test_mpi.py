@@ -36,7 +36,9 @@ def serial(tmp_path_factory):
     return json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.parametrize("ranks", [2, 3])
+# 2 ranks in the default suite (one computing rank: the distributed code path); 3 (two parts, on 2
+# cores) under -m slow
+@pytest.mark.parametrize("ranks", [2, pytest.param(3, marks=pytest.mark.slow)])
 def test_the_distributed_capacitance_is_the_serial_one(tmp_path, serial, ranks):
     """The same mesh and space on N ranks (N - 1 of them holding elements): the same discrete V3, so
     the capacitance agrees to the solver's tolerance (1e-12 residual; 1e-9 is the issue's bound), and

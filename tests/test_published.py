@@ -154,3 +154,53 @@ def test_stability_row(row):
         name, value = row["qoi"].split(" = ")
         assert new["qoi"].split(" = ")[0] == name
         assert float(new["qoi"].split(" = ")[1]) == pytest.approx(float(value), rel=1e-3)  # printed to 4 digits
+
+
+# ---------------------------------------------------------------------------------------------
+# performance: benchmarks/results/scaling.json, run_vs_script.json, mpi.json (their timings are the
+# benchmarks' business; what is recomputed here is what the timed runs computed)
+
+
+def _scaling_rows(cheap: bool):
+    return [r for r in published("scaling")["rows"] if (r["ndof"] <= 100_000) == cheap]
+
+
+@pytest.mark.parametrize("row", _scaling_rows(True), ids=lambda r: f"{r['variant']} {r['ndof']}")
+def test_scaling_benchmark_row(row):
+    """The same dofs and capacitance (CG to 1e-12: 1e-9 relative); the iteration count of a BDDC
+    variant is its own signature (+-2: the threaded assembly sums in another order)."""
+    bench = benchmark("scaling")
+    res = run_scene(bench.scene_for(row["refinements"], {"wirebasket": row["wirebasket"], "coarse": row["coarse"]}),
+                    StageCache(), progress=False)
+    tp = res.thickness_potential
+    assert tp.ndof == row["ndof"]
+    assert tp.capacitance == pytest.approx(row["capacitance"], rel=1e-9)
+    assert abs(tp.iterations - row["iterations"]) <= 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", [r for r in _scaling_rows(False) if r["ndof"] < 1e6],
+                         ids=lambda r: f"{r['variant']} {r['ndof']}")
+def test_scaling_benchmark_large_row(row):
+    test_scaling_benchmark_row(row)
+
+
+def test_run_vs_script_outputs(tmp_path):
+    """The timed default run wrote VTU files of these sizes (raw binary: the size is the grid's), and
+    the bare script computes the default scene's capacitance."""
+    import subprocess
+    import sys
+    files = published("run_vs_script")["files_bytes"]
+    proc = subprocess.run([sys.executable, "-m", "workbench.cli", "run", "geometries/ellipsoid.toml", "--out",
+                           str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("ellipsoid.vtu", "ellipsoid_mid.vtu"):
+        assert (tmp_path / name).stat().st_size == files[name]
+    assert not (tmp_path / "ellipsoid.png").exists()
+    script = subprocess.run([sys.executable, "benchmarks/bare_v3_script.py"], cwd=ROOT, capture_output=True,
+                            text=True, timeout=300)
+    assert script.returncode == 0, script.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert f"ndof {summary['ndof']}" in script.stdout
+    assert float(script.stdout.split("capacitance ")[1].split()[0]) == pytest.approx(summary["capacitance"], rel=1e-9)
+
