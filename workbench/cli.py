@@ -92,9 +92,12 @@ def _json_safe(obj):
 EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_STOPPED, EXIT_TIME, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 
 
-def output_folder(path: str | None, scene_name: str) -> Path:
-    """The output folder, checked before anything runs: not a file, not below a file, writable."""
+def output_folder(path: str | None, scene_name: str, check: bool = True) -> Path:
+    """The output folder, checked before anything runs: not a file, not below a file, writable
+    (``check = False``: the other MPI ranks, which must not race rank 0's write probe)."""
     out = Path(path) if path else Path("out") / scene_name
+    if not check:
+        return out
     if out.exists() and not out.is_dir():
         raise SceneError(f"--out {str(out)!r} is an existing file, not a folder")
     for parent in out.parents:
@@ -133,7 +136,7 @@ def run(args) -> int:
     scene = load_scene(args.scene, args.set + (["viz.png=true"] if args.png else []))
     parallel.check_scene(scene)  # under mpirun: only what a distributed run computes
     root = parallel.is_root()
-    out = output_folder(args.out, scene.name) if root else Path(args.out or Path("out") / scene.name)
+    out = output_folder(args.out, scene.name, check=root)
     check_element_budget(scene)  # refuse a runaway mesh before any stage runs
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
         raise SceneError(f"--time-limit {args.time_limit!r}: must be a positive number of seconds")

@@ -29,13 +29,11 @@ def potential_errors(solution, exact: "ExactPotential", mesh: "Mesh", order: int
     """L2 and H1-seminorm errors of ``solution`` (a solved potential with ``value`` and ``gradient``,
     or a GridFunction) against ``exact = (value, gradient)``, by a quadrature of order 2 order + 4
     (the exact solutions are not polynomials)."""
-    from ngsolve import InnerProduct, TaskManager, grad
-
-    from .parallel import integrate
+    from ngsolve import Integrate, InnerProduct, TaskManager, grad
 
     value, gradient = (solution.value, solution.gradient) if hasattr(solution, "gradient") else (solution, grad(solution))
     e_value, e_grad = value - exact[0], gradient - exact[1]
     with TaskManager():  # (summed over the ranks of a distributed mesh)
-        l2 = integrate(e_value * e_value, mesh, order=2 * order + 4)
-        h1 = integrate(InnerProduct(e_grad, e_grad), mesh, order=2 * order + 4)
+        l2 = Integrate(e_value * e_value, mesh, order=2 * order + 4)
+        h1 = Integrate(InnerProduct(e_grad, e_grad), mesh, order=2 * order + 4)
     return {"l2": math.sqrt(max(l2, 0.0)), "h1": math.sqrt(max(h1, 0.0))}

@@ -419,8 +419,7 @@ def _refine_to_layers(scene: Any, mesh: "Mesh") -> tuple["Mesh", dict, int]:
 def _mesh_distributed(scene: Any, comm) -> MeshResult:
     """Under MPI (docs/performance.md): rank 0 builds the serial mesh (generated, refined, curved,
     checked and regenerated where curved elements fold: the very mesh a serial run uses), NGSolve
-    distributes a straight copy of it (rank 0 keeps none of its elements), and every rank curves
-    its part."""
+    distributes a copy of it (rank 0 keeps none of its elements), and every rank curves its part."""
     import dataclasses
 
     import netgen.meshing
@@ -430,14 +429,9 @@ def _mesh_distributed(scene: Any, comm) -> MeshResult:
     if comm.rank == 0:
         serial = _mesh_serial(scene)
         counts = {"ne": serial.mesh.ne, "nv": serial.mesh.nv}
-        # a mesh that was ever curved on rank 0 leaves it hanging in the parallel Mesh() (measured):
-        # the same mesh is generated again, straight (Netgen is deterministic), and distributed
-        straight, _ = generate_mesh(scene, serial.generation["curvature_safety"])
-        straight, _, _ = _refine_to_layers(scene, straight)
-        if straight.ne != serial.mesh.ne:
-            raise MeshingError(f"Netgen gave {straight.ne} elements the second time, {serial.mesh.ne} the first: "
-                               "the mesh to distribute is not the serial one")
-        ngmesh = straight.ngmesh.Distribute(comm)
+        # a copy travels: distributing the curved mesh itself left rank 0 hanging in the parallel
+        # Mesh() (measured); the copy carries no curving, every rank curves its part below
+        ngmesh = serial.mesh.ngmesh.Copy().Distribute(comm)
         described = dataclasses.replace(serial, mesh=None, counts=counts)
     else:
         described = None

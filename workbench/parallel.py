@@ -17,7 +17,7 @@ from typing import Any
 
 from .errors import SceneError
 
-__all__ = ["world", "ranks", "is_root", "MPI_STAGES", "check_scene", "integrate", "total", "minimum"]
+__all__ = ["world", "ranks", "is_root", "MPI_STAGES", "check_scene"]
 
 # what a distributed run computes
 MPI_STAGES = ("mesh", "thickness_potential")
@@ -62,26 +62,3 @@ def check_scene(scene: Any) -> None:
                          "needs = [\"thickness_potential\"]")
     if scene.solver.method == "direct":
         raise SceneError("solver.method = 'direct' does not run distributed: use 'cg+bddc' or 'auto' under MPI")
-
-
-def total(value: float) -> float:
-    """``value`` summed over the ranks (itself when serial)."""
-    comm = world()
-    return value if comm is None else comm.allreduce(value)
-
-
-def minimum(value: float) -> float:
-    """The smallest ``value`` of all ranks (itself when serial)."""
-    comm = world()
-    if comm is None:
-        return value
-    from mpi4py import MPI
-    return comm.allreduce(value, op=MPI.MIN)
-
-
-def integrate(cf, mesh, **kwargs) -> float:
-    """``ngsolve.Integrate(cf, mesh)`` over the whole mesh: on a distributed mesh NGSolve sums the
-    ranks' parts itself and every rank gets the total (measured; ``Integrate(cf * dx, mesh)`` does
-    not, so the workbench integrates a CoefficientFunction with the mesh, never a form)."""
-    from ngsolve import Integrate
-    return Integrate(cf, mesh, **kwargs)

@@ -91,14 +91,13 @@ RESIDUAL_WARNING = 1e-8
 def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -> dict:
     """Absolute and relative L2 and H1-seminorm errors against a closed form ``(value, gradient)``;
     relative to the exact solution's own norms on the mesh."""
-    from ngsolve import InnerProduct, TaskManager
+    from ngsolve import Integrate, InnerProduct, TaskManager
 
     from .exact import potential_errors
-    from .parallel import integrate
     err = potential_errors(solution, exact, mesh, order)
     with TaskManager():
-        l2 = math.sqrt(integrate(exact[0] * exact[0], mesh, order=2 * order + 4))
-        h1 = math.sqrt(integrate(InnerProduct(exact[1], exact[1]), mesh, order=2 * order + 4))
+        l2 = math.sqrt(Integrate(exact[0] * exact[0], mesh, order=2 * order + 4))
+        h1 = math.sqrt(Integrate(InnerProduct(exact[1], exact[1]), mesh, order=2 * order + 4))
     return {"l2": err["l2"], "h1": err["h1"], "l2_rel": err["l2"] / l2 if l2 else float("nan"),
             "h1_rel": err["h1"] / h1 if h1 else float("nan")}
 
@@ -351,14 +350,12 @@ def _solve(potential: str, scene: Any, mesh_result: "MeshResult") -> LaplaceSolu
 
 def thickness_potential(scene: Any, *, mesh: "MeshResult") -> ThicknessPotential:
     """V3 = +h/2 on the outer face, -h/2 on the inner one, natural on lateral faces (Eq. 19)."""
-    from ngsolve import TaskManager, grad
-
-    from .parallel import integrate
+    from ngsolve import Integrate, TaskManager, grad
 
     sol = _with_exact_errors(_solve("thickness", scene, mesh), "thickness", scene, mesh)
     t0 = time.perf_counter()
-    with TaskManager():
-        energy = integrate(grad(sol.gf) * grad(sol.gf), mesh.mesh, order=2 * scene.order)
+    with TaskManager():  # (on a distributed mesh Integrate(cf, mesh) sums over the ranks itself)
+        energy = Integrate(grad(sol.gf) * grad(sol.gf), mesh.mesh, order=2 * scene.order)
     timings = dict(sol.timings, capacitance=time.perf_counter() - t0)
     return ThicknessPotential(**dict(vars(sol), timings=timings), capacitance=energy / scene.geometry.h ** 2,
                               exact_capacitance=scene.geometry.exact_capacitance())
