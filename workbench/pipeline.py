@@ -165,6 +165,10 @@ class Results:
             out["active"] = {**self.active.summary(), "targets": targets}
         if self.morphogenesis is not None:
             _merge(out, self.morphogenesis.summary())
+        if self.outputs.get("shell_mechanics") is not None:
+            out["shell"] = self.outputs["shell_mechanics"].summary()
+            if self.outputs.get("solid_reference") is not None:
+                out["shell"].update(self.outputs["solid_reference"].summary())
         out["warnings"] = self.warnings()
         return out
 

@@ -284,6 +284,89 @@ FORMULATIONS = ("displacement", "mixed")
 ROTATION_FIXES = ("auto", "none", "z")
 
 
+SHELL_GEOMETRIES = ("electric", "exact")
+SHELL_SUPPORTS = ("clamped", "simply_supported", "diaphragm", "symmetry", "free")
+LOADS_PER = ("volume", "area")
+
+
+@dataclass(frozen=True)
+class ShellSpec:
+    """Reissner-Mindlin shell mechanics (docs/theory.md §6, Eqs. 32-36) and its 3D solid reference.
+    ``geometry``: the middle surface from the potentials (electric, Eqs. 20, 31) or the shell's exact
+    parametrization. ``thickness`` 0: geometry.h. ``supports``: lateral face -> clamped,
+    simply_supported, diaphragm, symmetry or free (the default). The load is a weight ``weight``
+    along ``direction``, per unit ``load_per`` volume or area. ``elements``: quadrilaterals along
+    (V1, V2), of ``order``; ``solid_order`` for the 3D solid. ``points``: name -> (V1, V2) of the
+    middle surface, reported as the displacement along the load direction."""
+
+    geometry: str = "electric"
+    E: float = 100.0
+    nu: float = 0.45
+    thickness: float = 0.0
+    supports: tuple = ()
+    load_per: str = "volume"
+    weight: float = 1.0
+    direction: tuple = (0.0, -1.0, 0.0)
+    elements: tuple = (8, 8)
+    order: int = 4
+    solid_order: int = 3
+    points: tuple = ()
+
+    def validate(self) -> None:
+        if self.geometry not in SHELL_GEOMETRIES:
+            raise SceneError(f"shell.geometry = {self.geometry!r}: must be one of {', '.join(SHELL_GEOMETRIES)}")
+        if not (self.E > 0 and math.isfinite(self.E)):
+            raise SceneError(f"shell.E = {self.E!r}: Young's modulus must be a positive number")
+        if not -1 < self.nu < 0.5:
+            raise SceneError(f"shell.nu = {self.nu!r}: Poisson's ratio must be in (-1, 0.5)")
+        if not (self.thickness >= 0 and math.isfinite(self.thickness)):
+            raise SceneError(f"shell.thickness = {self.thickness!r}: must be >= 0 (0: geometry.h)")
+        for item in self.supports:
+            if not (isinstance(item, tuple) and len(item) == 2 and item[1] in SHELL_SUPPORTS):
+                raise SceneError(f"shell.supports: {item!r}: each face takes one of {', '.join(SHELL_SUPPORTS)}")
+        if self.load_per not in LOADS_PER:
+            raise SceneError(f"shell.load_per = {self.load_per!r}: must be one of {', '.join(LOADS_PER)}")
+        if not math.isfinite(self.weight):
+            raise SceneError(f"shell.weight = {self.weight!r}: must be a finite number")
+        d = self.direction
+        if (len(d) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in d)
+                or not any(d)):
+            raise SceneError(f"shell.direction = {list(d)!r}: must be three finite numbers, not all zero")
+        if (len(self.elements) != 2 or not all(isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 256
+                                               for n in self.elements)):
+            raise SceneError(f"shell.elements = {list(self.elements)!r}: must be two integers in 1..256")
+        # NGSolve 6.2.2608's integration-rule space on quadrilaterals crashes (SIGSEGV, measured) at the
+        # quadrature order 2 p + 2 = 16 that p = 7 needs
+        if not 1 <= self.order <= 6:
+            raise SceneError(f"shell.order = {self.order!r}: must be 1..6")
+        if not 1 <= self.solid_order <= 6:
+            raise SceneError(f"shell.solid_order = {self.solid_order!r}: must be 1..6")
+        for name, xi in self.points:
+            if len(xi) != 2 or not all(isinstance(v, (int, float)) and -1 <= v <= 1 for v in xi):
+                raise SceneError(f"shell.points.{name} = {list(xi)!r}: must be (V1, V2) in [-1, 1]^2")
+
+    def to_data(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["supports"] = dict(self.supports)
+        out["points"] = {k: list(v) for k, v in self.points}
+        out["direction"], out["elements"] = list(self.direction), list(self.elements)
+        return out
+
+
+def _shell_data(data: Any) -> Any:
+    """[shell]'s tables (supports, points) as sorted pairs: hashable, in a stable order."""
+    if not isinstance(data, Mapping):
+        return data
+    data = dict(data)
+    for key in ("supports", "points"):
+        value = data.get(key)
+        if isinstance(value, Mapping):
+            data[key] = tuple(sorted((str(k), tuple(v) if isinstance(v, list) else v) for k, v in value.items()))
+        elif isinstance(value, (list, tuple)):
+            data[key] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    return data
+
+
 @dataclass(frozen=True)
 class MechanicsSpec:
     """Nonlinear elasticity with F = Fm Fa (docs/theory.md §7, Eqs. 39-40). ``material`` svk (default,
@@ -375,6 +458,7 @@ class Scene:
     study: StudySpec = field(default_factory=StudySpec)
     active: ActiveSpec = field(default_factory=ActiveSpec)
     mechanics: MechanicsSpec = field(default_factory=MechanicsSpec)
+    shell: ShellSpec = field(default_factory=ShellSpec)
 
     @property
     def kind(self) -> str:
@@ -403,7 +487,8 @@ class Scene:
             if not math.isfinite(value):
                 raise SceneError(f"amplitudes.{name} = {value!r}: must be finite")
         self.geometry.validate()
-        for part in (self.mesh, self.solver, self.frames, self.viz, self.study, self.active, self.mechanics):
+        for part in (self.mesh, self.solver, self.frames, self.viz, self.study, self.active, self.mechanics,
+                     self.shell):
             part.validate()
         g = self.geometry
         if "active_strain" in self.needs and self.active.form == "full" and "basis" not in g.features:
@@ -420,12 +505,25 @@ class Scene:
                              f"{self.kind} geometry {g} has none")
         if "active_strain" in self.needs:
             _check_active_amplitudes(self)
+        if "shell_mechanics" in self.stages():
+            faces = [f for pair in g.face_pairs.values() for f in pair]
+            for face, _ in self.shell.supports:
+                if face not in faces:
+                    raise SceneError(f"shell.supports: face {face!r} is not a lateral face of {g}; its faces: "
+                                     f"{', '.join(faces)}")
+            if g.parametric_surface() is None:
+                raise SceneError(f"needs: 'shell_mechanics' requires a parametrized middle surface; {g} has none")
+            from .shell_mechanics import dirichlet_per_component, solid_dirichlet
+            dirichlet_per_component(g, self.shell)   # diaphragm and symmetry faces are coordinate planes
+            if "solid_reference" in self.stages():
+                solid_dirichlet(g, self.shell)
 
     def to_dict(self) -> dict:
         """Plain data that :func:`scene_from_dict` turns back into this scene."""
         out = {"name": self.name, "kind": self.kind, "order": self.order, "needs": list(self.needs)}
         for key in ("geometry", "mesh", "solver", "frames", "viz", "study", "active", "mechanics"):
             out[key] = dataclasses.asdict(getattr(self, key))
+        out["shell"] = self.shell.to_data()
         out["amplitudes"] = dict(self.amplitudes)
         return out
 
@@ -509,7 +607,7 @@ def _build(cls, section: str, data: Any):
 
 
 TOP_KEYS = ("name", "kind", "order", "needs", "geometry", "mesh", "solver", "frames", "viz", "amplitudes",
-            "study", "active", "mechanics")
+            "study", "active", "mechanics", "shell")
 
 
 def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
@@ -547,6 +645,7 @@ def scene_from_dict(data: Mapping[str, Any], name: str = "scene") -> Scene:
         study=_build(StudySpec, "study", data.get("study", {})),
         active=_build(ActiveSpec, "active", data.get("active", {})),
         mechanics=_build(MechanicsSpec, "mechanics", data.get("mechanics", {})),
+        shell=_build(ShellSpec, "shell", _shell_data(data.get("shell", {}))),
     )
     scene.validate()  # every value, then the capabilities of the stages the needs close over
     # internal stages (the mesh, the unit deformation fields) run when needed but are not listed,

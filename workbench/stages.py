@@ -148,6 +148,13 @@ def _active_needs(scene) -> tuple[str, ...]:
     return ()
 
 
+def _shell_needs(scene) -> tuple[str, ...]:
+    # the electric geometry inverts (V1, V2, V3) on the 3D mesh; the exact one needs nothing
+    if scene.shell.geometry == "electric":
+        return ("mesh", "thickness_potential", "face_potentials")
+    return ()
+
+
 _ACTIVE_AMPLITUDES = ("amplitudes.alpha_ac", "amplitudes.alpha_theta", "amplitudes.alpha_z")
 
 STAGES: dict[str, Stage] = {s.name: s for s in (
@@ -186,6 +193,12 @@ STAGES: dict[str, Stage] = {s.name: s for s in (
           needs=("mesh", "frames", "active_strain"), reads=("geometry", "active", "mechanics") + _ACTIVE_AMPLITUDES,
           requires="vitelline", takes_progress=True,
           doc="the load path of F = Fm Fa with contact and yolk (Eqs. 39-40), depth / tip"),
+    Stage("shell_mechanics", _lazy("shell_mechanics", "shell_mechanics"), reads=("geometry", "shell"),
+          requires="face_pairs", extra_needs=_shell_needs, timing="shell_mechanics",
+          doc="Reissner-Mindlin shell on the electric coordinates (Eqs. 32-36): deflection under the load"),
+    Stage("solid_reference", _lazy("shell_mechanics", "solid_reference"), needs=("mesh", "shell_mechanics"),
+          reads=("geometry", "shell"), requires="face_pairs", timing="solid_reference",
+          doc="the same body as a 3D linear-elastic solid, and the shell's difference from it"),
 )}
 
 PUBLIC_STAGES = tuple(name for name, s in STAGES.items() if s.public)

@@ -170,6 +170,12 @@ class Shell:
         """(distance function, "true" | "nominal") of the middle surface, or (None, None)."""
         return None, None
 
+    def parametric_surface(self):
+        """A map (xi (n, 2) in [-1, 1]^2) -> (X (n, 3), unit normal (n, 3)) of the middle surface,
+        with xi = (V1, V2) the face-pair coordinates where the shell has them (the shell stage's
+        exact geometry), or None."""
+        return None
+
     def exact_mean_drift_over_h(self) -> float | None:
         """Closed-form mean |distance| of V3 = 0 from the true middle surface over h, or None."""
         return None

@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
+
 from ..errors import GeometryError
 from .base import Shell, check_positive, check_thickness
 from .ellipsoid import EllipsoidShell
@@ -62,6 +64,20 @@ class EllipsoidPatch(Shell):
 
     def middle_surface(self):
         return EllipsoidShell(a=self.a, b=self.b, c=self.c, h=self.h).middle_surface()
+
+    def parametric_surface(self):
+        """(xi1, xi2) in [-1, 1]^2 -> (X, n) on the nominal middle ellipsoid (a, b, c):
+        theta and z linear in xi across the faces theta-..theta+ and z-..z+."""
+        t0, t1 = math.radians(self.theta_min), math.radians(self.theta_max)
+
+        def surface(xi):
+            theta = t0 + (xi[:, 0] + 1) / 2 * (t1 - t0)
+            z = self.z_min + (xi[:, 1] + 1) / 2 * (self.z_max - self.z_min)
+            s = np.sqrt(1 - (z / self.a) ** 2)
+            X = np.stack([self.b * s * np.cos(theta), self.c * s * np.sin(theta), z], axis=1)
+            n = X / np.array([self.b ** 2, self.c ** 2, self.a ** 2])
+            return X, n / np.linalg.norm(n, axis=1, keepdims=True)
+        return surface
 
     def kappa_h(self) -> float:
         return EllipsoidShell(a=self.a, b=self.b, c=self.c, h=self.h).kappa_h()

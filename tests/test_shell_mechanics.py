@@ -1,0 +1,127 @@
+"""The shell stage (docs/theory.md §6): the Scordelis-Lo roof against its published deflection, the
+convergence in the order, the electric geometry against the exact one, the 3D solid reference, and
+bad supports refused before any meshing."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from workbench import scene_from_dict
+from workbench.errors import MechanicsError, SceneError
+from workbench.pipeline import StageCache, run_scene
+from workbench.scene import load_scene
+
+ROOF = {"kind": "cylinder_panel", "needs": ["shell_mechanics"],
+        "geometry": {"R": 25.0, "L": 50.0, "h": 0.25, "half_angle": 40.0},
+        "shell": {"geometry": "exact", "E": 4.32e8, "nu": 0.0, "load_per": "area", "weight": 90.0,
+                  "direction": [0.0, -1.0, 0.0], "elements": [8, 8], "order": 4,
+                  "supports": {"z-": "diaphragm", "z+": "diaphragm"},
+                  "points": {"free_edge_midpoint_deflection": [1.0, 0.0]}}}
+REFERENCE = 0.3024  # MacNeal & Harder (1985)
+
+
+def roof(**shell):
+    data = {**ROOF, "shell": {**ROOF["shell"], **shell}}
+    return run_scene(scene_from_dict(data), StageCache(), progress=False)
+
+
+def deflection(res) -> float:
+    return res.summary()["shell"]["free_edge_midpoint_deflection"]
+
+
+def test_scordelis_lo_scene_matches_the_published_deflection():
+    res = run_scene(load_scene("geometries/scordelis_lo.toml"), StageCache(), progress=False)
+    w = deflection(res)
+    # the Reissner-Mindlin roof converges to 0.3015 (n = 16, p = 6: benchmarks/results/shell.json),
+    # 0.3 % under the reference; 8 x 8 at p = 4 is 1e-3 from that: 0.6 % leaves a factor 1.5
+    assert abs(w / REFERENCE - 1) < 6e-3, w
+    # the free edge moves down, the crown up (the roof's classic deformed shape)
+    assert w > 0
+    assert res.outputs["shell_mechanics"].displacement(np.array([[0.0, 0.0]]))[0, 1] > 0
+
+
+def test_scordelis_lo_converges_with_the_order():
+    reference = deflection(roof(elements=[8, 8], order=6))
+    errors = [abs(deflection(roof(elements=[4, 4], order=p)) / reference - 1) for p in (2, 3, 4)]
+    # measured 0.74, 1.4e-2, 9.6e-5: each order gains well over a factor 10 on this coarse mesh;
+    # one-sided, a factor 5 per order
+    assert errors[1] < errors[0] / 5 and errors[2] < errors[1] / 5, errors
+
+
+def test_drilling_spring_does_not_move_the_shell(monkeypatch):
+    import workbench.shell_mechanics as sm
+    w = deflection(roof(elements=[8, 8], order=4))
+    monkeypatch.setattr(sm, "DRILLING_SPRING", sm.DRILLING_SPRING / 100)
+    # measured 1.3e-6 (theta_h . n0 = 0 is not exact in the polynomial space); the roof's discretization
+    # error at 8 x 8, p = 4 is 1e-3, so 1e-5 is far below anything reported
+    assert abs(deflection(roof(elements=[8, 8], order=4)) / w - 1) < 1e-5
+
+
+def test_a_shell_free_to_move_under_its_load_is_refused():
+    with pytest.raises(MechanicsError, match="free to move"):
+        roof(elements=[4, 4], order=2, supports={})
+
+
+def test_electric_geometry_of_the_panel_matches_the_exact_one():
+    # a thicker panel (h = 2.5) keeps its 3D mesh small; its potentials are exact in closed form, so
+    # the electric middle surface, basis and curvature (Eqs. 20, 31) differ from the exact ones only by
+    # the finite-element error of V1, V2, V3
+    from workbench.shell_mechanics import parameter_mesh, surface_geometry_electric, surface_geometry_exact
+    data = {**ROOF, "order": 4, "needs": ["face_potentials", "thickness_potential"],
+            "geometry": {**ROOF["geometry"], "h": 2.5}, "mesh": {"min_layers": 1}}
+    scene = scene_from_dict(data)
+    res = run_scene(scene, StageCache(), progress=False)
+    xi = np.random.default_rng(1).uniform(-0.95, 0.95, size=(50, 2))
+    exact = surface_geometry_exact(scene.geometry.parametric_surface(), xi)
+    pots = res.potentials
+    electric = surface_geometry_electric(res.mesh.mesh, (pots["V1"], pots["V2"], pots["thickness"]), xi,
+                                         exact["X"] + 0.3)
+    R = scene.geometry.R
+    # V3 = 0 lies on r0 = sqrt(Ri Re), 2e-3 h inside R: compare with that radius
+    r0 = math.sqrt((R - 1.25) * (R + 1.25))
+    assert np.abs(np.linalg.norm(electric["X"][:, :2], axis=1) - r0).max() < 1e-5 * R
+    assert np.abs(electric["n"] - exact["n"]).max() < 1e-4   # measured 5.6e-5: the FE error of grad V3 at p = 4
+    scale = r0 / R   # the tangents of the r0 cylinder
+    assert np.abs(electric["a1"] - scale * exact["a1"]).max() < 1e-4 * np.abs(exact["a1"]).max()
+    # d n0 / d xi from the Hessian of V3, one order less accurate than grad V3: measured 1.4e-3
+    assert np.abs(electric["n1"] - exact["n1"]).max() < 3e-3
+    assert parameter_mesh((2, 3), ("a", "b", "c", "d")).ne == 6
+
+
+def test_shell_weight_scene_against_the_3d_solid():
+    res = run_scene(load_scene("geometries/shell_weight.toml"), StageCache(), progress=False)
+    s = res.summary()["shell"]
+    c = s["shell_vs_solid"]
+    assert c["points_outside_mesh"] == 0
+    # measured rel_l2 1.4e-2 and 7.5e-3 at the solid's largest deflection for t/R = 0.2 (a thick
+    # shell: the Mindlin kinematics and plane stress are the model error); a factor 2 of slack
+    assert c["rel_l2"] < 3e-2 and c["rel_difference_at_max"] < 1.5e-2, c
+    # the weight pulls the free edges inward (along -x): a positive deflection, largest there
+    assert s["max_deflection"] > 0 and abs(abs(s["max_deflection_at"][0]) - 1) < 0.01
+    assert s["free_edge_midpoint_deflection"] > s["centre_deflection"] > 0
+
+
+@pytest.mark.parametrize("shell, message", [
+    ({"supports": {"top": "clamped"}}, "face 'top' is not a lateral face"),
+    ({"supports": {"z-": "glued"}}, "each face takes one of"),
+    ({"order": 7}, "shell.order = 7"),
+    ({"elements": [0, 4]}, "shell.elements"),
+    ({"direction": [0, 0, 0]}, "shell.direction"),
+    ({"nu": 0.5}, "shell.nu = 0.5"),
+    ({"geometry": "analytic"}, "shell.geometry = 'analytic'"),
+    ({"points": {"p": [2.0, 0.0]}}, "shell.points.p"),
+])
+def test_bad_shell_input_is_refused_before_meshing(shell, message):
+    with pytest.raises(SceneError, match=message):
+        scene_from_dict({**ROOF, "shell": {**ROOF["shell"], **shell}})
+
+
+def test_symmetry_needs_a_coordinate_plane_and_the_solid_no_simple_support():
+    patch = {"kind": "patch", "needs": ["shell_mechanics"], "shell": {"supports": {"theta+": "symmetry"}}}
+    with pytest.raises(SceneError, match="needs a face in a coordinate plane"):
+        scene_from_dict(patch)
+    patch = {"kind": "patch", "needs": ["solid_reference"], "shell": {"supports": {"z-": "simply_supported"}}}
+    with pytest.raises(SceneError, match="no 3D-solid counterpart"):
+        scene_from_dict(patch)
