@@ -21,6 +21,8 @@ SMALL = {
     "bean": {},
     "patch": {},
     "annulus": {},
+    # the Scordelis-Lo default (h = 0.25) would be ~1e5 thin tetrahedra
+    "cylinder_panel": {"R": 25.0, "L": 20.0, "h": 5.0, "half_angle": 40.0},
 }
 
 

@@ -22,12 +22,15 @@ VFI = dict(TINY_EMBRYO, amplitudes={"alpha_ac": -0.03},
            active={"kind": "vfi", "length": 60.0, "edge_length": 10.0})
 GBE = dict(TINY_EMBRYO, amplitudes={"alpha_theta": -0.1, "alpha_z": 0.1},
            active={"kind": "gbe", "length": 60.0, "width_deg": 90.0, "edge_length": 10.0})
+PANEL = {"kind": "cylinder_panel", "order": 2, "geometry": {"R": 25.0, "L": 20.0, "h": 5.0, "half_angle": 40.0},
+         "mesh": {"min_layers": 1},
+         "shell": {"elements": [2, 2], "order": 2, "supports": {"z-": "clamped", "z+": "clamped"}}}
 
 # the scene each stage is tested on
 BASE = {"mesh": SPHERE, "thickness_potential": SPHERE, "frames": SPHERE, "middle_surface": SPHERE,
         "angular_potential": SLIT, "axial_potential": SLIT, "meridional_potential": SLIT, "basis": SLIT,
         "deformation_fields": SLIT, "elementary_deformations": SLIT, "face_potentials": SLAB,
-        "active_strain": VFI, "morphogenesis": VFI}
+        "active_strain": VFI, "morphogenesis": VFI, "shell_mechanics": PANEL, "solid_reference": PANEL}
 
 
 def _replace(scene, section, **changes):
@@ -53,6 +56,7 @@ MUTATIONS = {
     "active": lambda s: _replace(s, "active", edge_deg=s.active.edge_deg + 1),
     "mechanics": lambda s: _replace(s, "mechanics", newton_maxit=s.mechanics.newton_maxit + 1),
     "study": lambda s: _replace(s, "study", bulk=0.4),
+    "shell": lambda s: _replace(s, "shell", E=s.shell.E * 2),
     "amplitudes.alpha_el": _amplitude("alpha_el", 0.07),
     "amplitudes.alpha_ben": _amplitude("alpha_ben", 0.01),
     "amplitudes.alpha_ac": _amplitude("alpha_ac", -0.02),
