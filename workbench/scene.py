@@ -284,6 +284,11 @@ FORMULATIONS = ("displacement", "mixed")
 ROTATION_FIXES = ("auto", "none", "z")
 
 
+def lame_parameters(E: float, nu: float) -> tuple[float, float]:
+    """(lambda, mu) of an isotropic material from (E, nu)."""
+    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
 SHELL_GEOMETRIES = ("electric", "exact")
 SHELL_SUPPORTS = ("clamped", "simply_supported", "diaphragm", "symmetry", "free")
 LOADS_PER = ("volume", "area")
@@ -345,6 +350,17 @@ class ShellSpec:
             if len(xi) != 2 or not all(isinstance(v, (int, float)) and -1 <= v <= 1 for v in xi):
                 raise SceneError(f"shell.points.{name} = {list(xi)!r}: must be (V1, V2) in [-1, 1]^2")
 
+    @property
+    def lame(self) -> tuple[float, float]:
+        return lame_parameters(self.E, self.nu)
+
+    @property
+    def unit_direction(self):
+        """``direction`` normalized, as a numpy array."""
+        import numpy as np
+        d = np.asarray(self.direction, dtype=float)
+        return d / np.linalg.norm(d)
+
     def to_data(self) -> dict:
         out = dataclasses.asdict(self)
         out["supports"] = dict(self.supports)
@@ -397,9 +413,7 @@ class MechanicsSpec:
 
     @property
     def lame(self) -> tuple[float, float]:
-        """(lambda, mu) from (E, nu)."""
-        lam = self.E * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
-        return lam, self.E / (2 * (1 + self.nu))
+        return lame_parameters(self.E, self.nu)
 
     def validate(self) -> None:
         if self.material not in MATERIALS:

@@ -160,15 +160,16 @@ class ShellSolution:
 
     mesh: "Mesh"
     u: "GridFunction"          # components ux, uy, uz, thx, thy, thz
-    X: "GridFunction"          # the middle surface (VectorH1 on the parameter mesh)
+    X: "GridFunction"          # the middle surface (H1^3 on the parameter mesh)
     ndof: int
     geometry: str
     thickness: float
     max_deflection: float
     max_deflection_at: tuple
     max_displacement: float = 0.0
+    # the quadrature points: (V1, V2), the middle surface there, and their area weights
+    quadrature: dict = field(default_factory=dict, repr=False)
     points: dict = field(default_factory=dict)     # named points: (xi, X, u0)
-    comparison: dict = field(default_factory=dict)  # shell_vs_solid
     timings: dict = field(default_factory=dict)
 
     def displacement(self, xi: np.ndarray) -> np.ndarray:
@@ -185,24 +186,21 @@ class ShellSolution:
                "max_displacement": self.max_displacement, "time_s": sum(self.timings.values())}
         for name, point in self.points.items():
             out[name] = point["value"]
-        if self.comparison:
-            out["shell_vs_solid"] = dict(self.comparison)
         return out
 
 
-def _face_normal(geom: dict, xi_edge: np.ndarray, edge: int) -> np.ndarray:
+def _face_normal(geom: dict, edge: int) -> np.ndarray:
     """Unit normal of a lateral face (the plane of the fibres along an edge): t_edge ^ n."""
     tangent = geom["a1"] if edge in (0, 2) else geom["a2"]
     m = np.cross(tangent, geom["n"])
     return m / np.linalg.norm(m, axis=1, keepdims=True)
 
 
-def _axis_of_face(shell, spec, face: str, kind: str, edge: int) -> int:
+def _axis_of_face(shell, face: str, kind: str, edge: int) -> int:
     xi = np.linspace(-1, 1, 9)
     side = -1.0 if edge in (0, 3) else 1.0
     pts = np.column_stack([xi, np.full(9, side)]) if edge in (0, 2) else np.column_stack([np.full(9, side), xi])
-    geom = surface_geometry_exact(shell.parametric_surface(), pts)
-    m = _face_normal(geom, pts, edge)
+    m = _face_normal(surface_geometry_exact(shell.parametric_surface(), pts), edge)
     axis = int(np.argmax(np.abs(m[0])))
     if np.abs(np.abs(m[:, axis]) - 1).max() > 1e-9:
         raise SceneError(f"shell.supports: {kind!r} on face {face!r} needs a face in a coordinate plane; its normal "
@@ -212,7 +210,9 @@ def _axis_of_face(shell, spec, face: str, kind: str, edge: int) -> int:
 
 
 def dirichlet_per_component(shell, spec) -> list[str]:
-    """For each of ux, uy, uz, thx, thy, thz the faces (regex) where it is zero."""
+    """For each of ux, uy, uz, thx, thy, thz the faces (a region regex) where it is zero."""
+    from .potentials import rx
+
     names = edge_names(shell)
     fixed: list[list[str]] = [[] for _ in range(6)]
     for face, kind in spec.supports:
@@ -222,16 +222,16 @@ def dirichlet_per_component(shell, spec) -> list[str]:
         elif kind == "simply_supported":
             comps = range(3)
         elif kind == "diaphragm":
-            m = _axis_of_face(shell, spec, face, kind, edge)
+            m = _axis_of_face(shell, face, kind, edge)
             comps = [k for k in range(3) if k != m] + [3 + m]
         elif kind == "symmetry":
-            m = _axis_of_face(shell, spec, face, kind, edge)
+            m = _axis_of_face(shell, face, kind, edge)
             comps = [m] + [3 + k for k in range(3) if k != m]
         else:
             comps = ()
         for c in comps:
-            fixed[c].append(face)
-    return ["|".join(f.replace("+", "\\+").replace("-", "\\-") for f in faces) for faces in fixed]
+            fixed[c].append(rx(face))
+    return ["|".join(faces) for faces in fixed]
 
 
 def edge_names(shell) -> tuple[str, str, str, str]:
@@ -269,9 +269,7 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
     coords = GridFunction(irs ** 2)
     coords.Set(CF((x, y)))
     xi = np.column_stack([np.array(coords.components[k].vec) for k in (0, 1)])
-    exact = shell.parametric_surface()
-    if exact is None:
-        raise SceneError(f"needs: 'shell_mechanics' requires a parametrized middle surface; {shell} has none")
+    exact = shell.parametric_surface()   # Scene.validate made sure there is one
     if geometry_source == "exact":
         geom = surface_geometry_exact(exact, xi)
     else:
@@ -286,13 +284,10 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
     dxq = dx(intrules=irs.GetIntegrationRules())
 
     t = spec.thickness or shell.h
-    E, nu = spec.E, spec.nu
-    lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+    lam, mu = spec.lame
     lam_ps = 2 * lam * mu / (lam + 2 * mu)   # plane stress across n0 (sigma_33 = 0)
     dirichlet = dirichlet_per_component(shell, spec)
-    fes = H1(mesh, order=order, dirichlet=dirichlet[0])
-    for d in dirichlet[1:]:
-        fes = fes * H1(mesh, order=order, dirichlet=d)
+    fes = _component_space(mesh, order, dirichlet)
     trial, test = fes.TnT()
     P = Id(3) - OuterProduct(Nn, Nn)
 
@@ -321,13 +316,13 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
         ev, gv, _ = strain(kv, zeta)
         energy += (w * t / 2) * J * (2 * mu * InnerProduct(eu, ev) + lam_ps * Trace(eu) * Trace(ev)
                                      + 4 * SHEAR_CORRECTION * mu * InnerProduct(gu, gv))
-    area = float(np.sum(np.linalg.norm(np.cross(geom["a1"], geom["a2"]), axis=1) * _weights(irs, mesh)))
+    area_weights = _weights(irs) * np.linalg.norm(np.cross(geom["a1"], geom["a2"]), axis=1)
+    area = float(area_weights.sum())
     drilling = DRILLING_SPRING * mu * t ** 3 / area
     energy += drilling * InnerProduct(ku[1], Nn) * InnerProduct(kv[1], Nn)
     a = BilinearForm(fes)
     a += energy * dxq
-    direction = np.asarray(spec.direction, dtype=float)
-    direction = CF(tuple(direction / np.linalg.norm(direction)))
+    direction = CF(tuple(spec.unit_direction))
     dA = Norm(Cross(A1, A2))
     f = LinearForm(fes)
     if spec.load_per == "area":
@@ -363,16 +358,20 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
     X = GridFunction(H1(mesh, order=order) ** 3)
     Xgf = _store(irs, {"X": geom["X"]})["X"]
     _project(X, Xgf, dxq)
-    u0 = np.column_stack([np.array(gfu.components[k].vec) for k in range(3)])
-    # the largest displacement magnitude at the quadrature points (the solution's own points)
-    located = mesh(xi[:, 0], xi[:, 1])
-    uq = np.asarray(CF(tuple(gfu.components[:3]))(located)).reshape(-1, 3)
-    along = uq @ (np.asarray(spec.direction, dtype=float) / np.linalg.norm(spec.direction))
+    # the largest displacement at the quadrature points (the solution's own points)
+    uq = np.asarray(CF(tuple(gfu.components[:3]))(mesh(xi[:, 0], xi[:, 1]))).reshape(-1, 3)
+    along = uq @ spec.unit_direction
     k = int(np.argmax(along))
-    del u0
     return ShellSolution(mesh=mesh, u=gfu, X=X, ndof=fes.ndof, geometry=geometry_source, thickness=t,
                          max_deflection=float(along[k]), max_deflection_at=tuple(float(v) for v in xi[k]),
-                         max_displacement=float(np.linalg.norm(uq, axis=1).max()), timings=timings)
+                         max_displacement=float(np.linalg.norm(uq, axis=1).max()),
+                         quadrature={"xi": xi, "X": geom["X"], "weights": area_weights}, timings=timings)
+
+
+def _component_space(mesh, order: int, dirichlet: list[str]):
+    """The product of scalar H1 spaces, one per Cartesian component, each with its own zero faces."""
+    from ngsolve import H1, FESpace
+    return FESpace([H1(mesh, order=order, dirichlet=d) for d in dirichlet])
 
 
 def _ones(gf):
@@ -383,9 +382,9 @@ def _ones(gf):
     return one.vec
 
 
-def _weights(irs, mesh) -> np.ndarray:
+def _weights(irs) -> np.ndarray:
     """Quadrature weights (times the parameter Jacobian) of the integration-rule space's points."""
-    from ngsolve import CF, GridFunction, LinearForm, dx
+    from ngsolve import CF, LinearForm, dx
     w = LinearForm(irs)
     w += CF(1.0) * irs.TestFunction() * dx(intrules=irs.GetIntegrationRules())
     w.Assemble()
@@ -405,13 +404,10 @@ def _project(gf, cf, dxq) -> None:
 def _named_points(solution: ShellSolution, spec) -> dict:
     """Each of ``shell.points`` (name -> (xi1, xi2)): the displacement of the middle surface there
     along the load direction (positive with the load: a deflection)."""
-    direction = np.asarray(spec.direction, dtype=float)
-    direction /= np.linalg.norm(direction)
     out = {}
     for name, xi in spec.points:
-        xi = np.clip(np.asarray([xi], dtype=float), -1.0, 1.0)
-        u = solution.displacement(xi)[0]
-        out[name] = {"xi": xi[0].tolist(), "u0": u.tolist(), "value": float(u @ direction)}
+        u = solution.displacement(np.asarray([xi], dtype=float))[0]
+        out[name] = {"xi": list(xi), "u0": u.tolist(), "value": float(u @ spec.unit_direction)}
     return out
 
 
@@ -447,34 +443,21 @@ class SolidReference:
 
 
 def solid_dirichlet(shell, spec) -> list[str]:
-    """For each of ux, uy, uz the faces where the solid's component is zero."""
-    names = edge_names(shell)
-    fixed: list[list[str]] = [[], [], []]
+    """For each of ux, uy, uz the faces where the solid's component is zero: the shell's
+    translations (a solid has no rotations to fix)."""
     for face, kind in spec.supports:
-        edge = names.index(face)
-        if kind == "clamped":
-            comps = range(3)
-        elif kind == "diaphragm":
-            m = _axis_of_face(shell, spec, face, kind, edge)
-            comps = [k for k in range(3) if k != m]
-        elif kind == "symmetry":
-            comps = [_axis_of_face(shell, spec, face, kind, edge)]
-        elif kind == "simply_supported":
+        if kind == "simply_supported":
             raise SceneError(f"shell.supports: {face!r} = 'simply_supported' has no 3D-solid counterpart (a solid "
                              "fixed on a whole face is clamped); drop 'solid_reference' or use clamped/diaphragm")
-        else:
-            comps = ()
-        for c in comps:
-            fixed[c].append(face)
-    return ["|".join(f.replace("+", "\\+").replace("-", "\\-") for f in faces) for faces in fixed]
+    return dirichlet_per_component(shell, spec)[:3]
 
 
 def solid_reference(scene: Any, *, mesh, shell_mechanics: ShellSolution) -> SolidReference:
     """3D isotropic linear elasticity (the shell's E, nu; order ``shell.solid_order``) with the body
     force of the shell's load (a load per area spread over the thickness), CG + BDDC; then the shell's
     u0 against the solid's u at the same middle-surface points."""
-    from ngsolve import (CF, H1, BilinearForm, GridFunction, Id, InnerProduct, LinearForm, Preconditioner,
-                         TaskManager, Trace, dx, grad)
+    from ngsolve import (CF, BilinearForm, GridFunction, InnerProduct, LinearForm, Preconditioner, TaskManager,
+                         Trace, dx, grad)
     from ngsolve.krylovspace import CGSolver
 
     from .sampling import evaluate_at
@@ -482,13 +465,9 @@ def solid_reference(scene: Any, *, mesh, shell_mechanics: ShellSolution) -> Soli
     spec, shell = scene.shell, scene.geometry
     t0 = time.perf_counter()
     m3 = mesh.mesh
-    dirichlet = solid_dirichlet(shell, spec)
-    fes = H1(m3, order=spec.solid_order, dirichlet=dirichlet[0])
-    for d in dirichlet[1:]:
-        fes = fes * H1(m3, order=spec.solid_order, dirichlet=d)
+    fes = _component_space(m3, spec.solid_order, solid_dirichlet(shell, spec))
     trial, test = fes.TnT()
-    E, nu = spec.E, spec.nu
-    lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+    lam, mu = spec.lame
 
     def eps(fields):
         G = CF(tuple(grad(c) for c in fields), dims=(3, 3))
@@ -497,12 +476,10 @@ def solid_reference(scene: Any, *, mesh, shell_mechanics: ShellSolution) -> Soli
     eu, ev = eps(trial), eps(test)
     a = BilinearForm(fes)
     a += (2 * mu * InnerProduct(eu, ev) + lam * Trace(eu) * Trace(ev)) * dx
-    direction = np.asarray(spec.direction, dtype=float)
-    direction = direction / np.linalg.norm(direction)
     t = shell_mechanics.thickness
     density = spec.weight if spec.load_per == "volume" else spec.weight / t
     f = LinearForm(fes)
-    f += density * InnerProduct(CF(tuple(direction)), CF(tuple(test))) * dx
+    f += density * InnerProduct(CF(tuple(spec.unit_direction)), CF(tuple(test))) * dx
     with TaskManager():
         pre = Preconditioner(a, "bddc")
         a.Assemble()
@@ -513,25 +490,13 @@ def solid_reference(scene: Any, *, mesh, shell_mechanics: ShellSolution) -> Soli
     if solver.iterations >= 5000:
         raise MechanicsError("the solid reference's CG did not converge in 5000 iterations")
     timings = {"solid": time.perf_counter() - t0}
-    # the shell's middle-surface points and area weights: its integration-rule points
     sol = shell_mechanics
-    from ngsolve import CF as _CF
-    from ngsolve.comp import IntegrationRuleSpace
-    irs = IntegrationRuleSpace(sol.mesh, order=2 * spec.order + 2)
-    coords = GridFunction(irs ** 2)
-    from ngsolve import x, y
-    coords.Set(_CF((x, y)))
-    xi = np.column_stack([np.array(coords.components[k].vec) for k in (0, 1)])
-    Xq = np.asarray(sol.X(sol.mesh(xi[:, 0], xi[:, 1]))).reshape(-1, 3)
-    # the area element |X_1 ^ X_2| from the projected surface's gradient
-    from ngsolve import Grad
-    dX = np.asarray(Grad(sol.X)(sol.mesh(xi[:, 0], xi[:, 1]))).reshape(-1, 3, 2)
-    weights = _weights(irs, sol.mesh) * np.linalg.norm(np.cross(dX[:, :, 0], dX[:, :, 1]), axis=1)
+    xi, w_all = sol.quadrature["xi"], sol.quadrature["weights"]
     u_shell = sol.displacement(xi)
-    u_solid = evaluate_at(m3, CF(tuple(gfu.components)), Xq)
+    u_solid = evaluate_at(m3, CF(tuple(gfu.components)), sol.quadrature["X"])
     inside = ~np.isnan(u_solid[:, 0])
     diff = u_shell[inside] - u_solid[inside]
-    w = weights[inside]
+    w = w_all[inside]
     rel_l2 = math.sqrt(np.sum(w * np.sum(diff ** 2, axis=1)) / np.sum(w * np.sum(u_solid[inside] ** 2, axis=1)))
     k = int(np.argmax(np.linalg.norm(u_solid[inside], axis=1)))
     solid_max = u_solid[inside][k]
