@@ -52,11 +52,19 @@ def test_scordelis_lo_converges_with_the_order():
 
 def test_drilling_spring_does_not_move_the_shell(monkeypatch):
     import workbench.shell_mechanics as sm
-    w = deflection(roof(elements=[8, 8], order=4))
+    patch = load_scene("geometries/shell_weight.toml", overrides=['needs=["shell_mechanics"]', 'shell.geometry="exact"'])
+
+    def deflections():
+        patch_w = run_scene(patch, StageCache(), progress=False).summary()["shell"]["max_deflection"]
+        return patch_w, deflection(roof(elements=[8, 8], order=4))
+
+    before = deflections()
     monkeypatch.setattr(sm, "DRILLING_SPRING", sm.DRILLING_SPRING / 100)
-    # measured 1.3e-6 (theta_h . n0 = 0 is not exact in the polynomial space); the roof's discretization
-    # error at 8 x 8, p = 4 is 1e-3, so 1e-5 is far below anything reported
-    assert abs(deflection(roof(elements=[8, 8], order=4)) / w - 1) < 1e-5
+    after = deflections()
+    # the thick patch: measured 5e-7 (the spring's bias, ~ its size); the thin roof: 6.3e-5, round-off
+    # of its stiffness (condition ~1e10), 1/16 of its 1e-3 discretization error at 8 x 8, p = 4
+    assert abs(after[0] / before[0] - 1) < 1e-5
+    assert abs(after[1] / before[1] - 1) < 2e-4
 
 
 def test_a_shell_free_to_move_under_its_load_is_refused():

@@ -14,7 +14,7 @@ t/R = 0.2). The material is isotropic and linear (Eq. 36) in plane stress across
 with the shear correction 5/6 on the transverse shear. High order (p >= 4) keeps shear and membrane
 locking off down to t/R = 0.005 (benchmarks/shell_locking.py), with no mixed form to stabilize. theta
 . n0 (the drilling rotation) does not move the shell; a spring of the bending stiffness fixes
-it (1e-5 of it; see DRILLING_SPRING). A translation no support restrains is pinned at one node and its mean removed (the load must
+it (1e-9 of it; see DRILLING_SPRING). A translation no support restrains is pinned at one node and its mean removed (the load must
 have no resultant along it: the residual is checked).
 
 The geometry of the middle surface comes from the potentials (``shell.geometry = "electric"``): X
@@ -55,10 +55,11 @@ EDGE_SIDES = (("V2", 0), ("V1", 1), ("V2", 1), ("V1", 0))  # bottom, right, top,
 GAUSS_3 = ((-math.sqrt(3 / 5), 5 / 9), (0.0, 8 / 9), (math.sqrt(3 / 5), 5 / 9))
 SHEAR_CORRECTION = 5.0 / 6.0
 # fraction of the bending stiffness on the drilling rotation theta . n0. It does not enter the
-# energy, but theta_h . n0 = 0 is not exact in the polynomial space, so the spring touches the
-# deflection a little (Scordelis-Lo 8 x 8, p = 4, measured): 1.3e-6 from 1e-5 to 1e-7, 4e-5 from 1e-5
-# to 1e-3; below 1e-9 round-off takes over (1e-5 of scatter)
-DRILLING_SPRING = 1e-5
+# energy, but theta_h . n0 = 0 is not exact in the polynomial space, so the spring biases the
+# deflection by about its size on a thick shell (Table 1 patch, h = 15, measured: 1.5e-3 at 1e-5,
+# 5e-7 at 1e-9, 4e-9 at 1e-11 against the limit). On the thin Scordelis-Lo roof (t/R = 0.01) the
+# deflection scatters by ~6e-5 below 1e-7 (round-off of a stiffness with condition ~1e10)
+DRILLING_SPRING = 1e-9
 # relative residual (with the reactions at the pinned nodes) above which the supports leave the shell
 # free to move: a balanced load gives 2e-6 on the thin Scordelis-Lo roof at p = 6 (round-off of a
 # stiffness with condition ~1e10), a load along a free translation ~1
