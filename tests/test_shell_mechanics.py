@@ -133,3 +133,33 @@ def test_symmetry_needs_a_coordinate_plane_and_the_solid_no_simple_support():
     patch = {"kind": "patch", "needs": ["solid_reference"], "shell": {"supports": {"z-": "simply_supported"}}}
     with pytest.raises(SceneError, match="no 3D-solid counterpart"):
         scene_from_dict(patch)
+
+
+def test_run_writes_the_deformed_shell(tmp_path):
+    """`workbench run` writes the middle surface with u0 (VTU) and the deformed picture (the scene's
+    viz.png); the file's displacement is the solution's."""
+    import json
+
+    pv = pytest.importorskip("pyvista")
+    from workbench.cli import main
+
+    assert main(["run", "geometries/scordelis_lo.toml", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())["shell"]
+    grid = pv.read(tmp_path / "scordelis_lo_shell.vtu")
+    # 8 x 8 quadrilaterals, a 4 x 4 lattice in each: 33^2 points, 2 triangles per lattice cell
+    assert grid.n_points == 33 ** 2 and grid.n_cells == 2 * 32 ** 2
+    u = np.asarray(grid.point_data["u0"])
+    # the lattice holds the free edges' midpoints (V1 = +-1, V2 = 0), where the deflection is read
+    mid = np.argmin(np.linalg.norm(np.asarray(grid.points) - np.array([25 * math.sin(math.radians(40)),
+                                                                         25 * math.cos(math.radians(40)), 0]),
+                                   axis=1))
+    assert -u[mid, 1] == pytest.approx(summary["free_edge_midpoint_deflection"], rel=1e-6)
+    # the lattice's largest |u0| and the quadrature points' largest agree to the lattice's spacing
+    assert np.linalg.norm(u, axis=1).max() == pytest.approx(summary["max_displacement"], rel=1e-2)
+    png = tmp_path / "scordelis_lo_shell.png"
+    assert png.stat().st_size > 20_000   # a drawn surface, not an empty frame (measured 87 kB)
+
+
+def test_nice_scale_is_the_1_2_5_number_below():
+    from workbench.viz import nice_scale
+    assert [nice_scale(v) for v in (7.3, 10.0, 0.034, 1.9)] == [5.0, 10.0, 0.02, 1.0]

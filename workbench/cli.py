@@ -1,7 +1,7 @@
 """The command line: ``workbench run``, ``workbench study``, ``workbench sweep``.
 
 ``run`` prints a short table and writes DIR/summary.json, DIR/<scene>.vtu and <scene>_mid.vtu
-(ParaView) and, where the scene asks for it (``viz.png = true``, or ``--png``), DIR/<scene>.png. Exit statuses: 0 done, 2 bad input (a message naming the value; nothing was
+(ParaView), <scene>_shell.vtu for the shell stage, and, where the scene asks for it (``viz.png = true``, or ``--png``), DIR/<scene>.png and <scene>_shell.png. Exit statuses: 0 done, 2 bad input (a message naming the value; nothing was
 meshed), 3 a load path stopped early (its last converged state saved), 4 the time limit ran out
 (what finished saved), 130 interrupted (Ctrl-C or SIGTERM; what finished saved), 1 an unexpected
 error (a bug: please report the traceback).
@@ -120,7 +120,7 @@ def remove_stale_outputs(out: Path, scene_name: str) -> None:
     this run's), removed before this run writes its own."""
     import shutil
     for pattern in ("summary.json", "last_converged.npz", "furrow_profile.csv", f"{scene_name}.vtu",
-                    f"{scene_name}_mid.vtu", f"{scene_name}*.png"):
+                    f"{scene_name}_mid.vtu", f"{scene_name}_shell.vtu", f"{scene_name}*.png"):
         for path in out.glob(pattern):
             path.unlink()
     if (out / "steps").is_dir():
@@ -165,6 +165,8 @@ def run(args) -> int:
         written += files
     elif results.mesh is not None and not args.no_files:
         written += write_fields(results, out)
+    if results.outputs.get("shell_mechanics") is not None and not args.no_files:
+        written += write_shell(results, out)
     summary["timings"]["output"] = time.perf_counter() - t0
     # total: every stage of the run, drawing and files included (imports excluded)
     summary["timings"]["total"] += summary["timings"]["output"]
@@ -229,6 +231,23 @@ def write_fields(results, out: Path) -> list:
         render(grid, scalars="V3" if results.thickness_potential is not None else None,
                surface=mid.surface if mid is not None else None, vectors="n0", path=png,
                title=f"{scene.name}: thickness potential V3 (cut y = 0)")
+        written.append(png)
+    return written
+
+
+def write_shell(results, out: Path) -> list:
+    """The shell's middle surface with u0, |u0| and theta (<scene>_shell.vtu) and, if the scene asks
+    for it (``viz.png``), the deformed surface (<scene>_shell.png)."""
+    from . import vtu
+
+    scene = results.scene
+    points, triangles, data = results.outputs["shell_mechanics"].sampled()
+    written = [vtu.write_vtu(out / f"{scene.name}_shell.vtu", points, triangles, data, compress=scene.viz.compress_vtu)]
+    if scene.viz.png:
+        from .viz import render_shell
+
+        png = out / f"{scene.name}_shell.png"
+        render_shell(points, triangles, data["u0"], -scene.shell.unit_direction, png, title=scene.name)
         written.append(png)
     return written
 

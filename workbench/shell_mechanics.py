@@ -168,6 +168,7 @@ class ShellSolution:
     max_deflection: float
     max_deflection_at: tuple
     max_displacement: float = 0.0
+    elements: tuple = (1, 1)
     # the quadrature points: (V1, V2), the middle surface there, and their area weights
     quadrature: dict = field(default_factory=dict, repr=False)
     points: dict = field(default_factory=dict)     # named points: (xi, X, u0)
@@ -179,6 +180,21 @@ class ShellSolution:
         located = self.mesh(xi[:, 0], xi[:, 1])
         u = CF(tuple(self.u.components[k] for k in range(3)))
         return np.asarray(u(located)).reshape(-1, 3)
+
+    def sampled(self, per_element: int = 4) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The middle surface on a lattice of per_element^2 cells per quadrilateral, triangulated:
+        (points X, triangles, point data u0, |u0| and the rotation theta) for a VTU or a picture."""
+        from ngsolve import CF
+        n1, n2 = (per_element * n for n in self.elements)
+        g1, g2 = np.meshgrid(np.linspace(-1, 1, n1 + 1), np.linspace(-1, 1, n2 + 1))
+        located = self.mesh(g1.ravel(), g2.ravel())
+        X = np.asarray(self.X(located)).reshape(-1, 3)
+        u = np.asarray(CF(tuple(self.u.components[:3]))(located)).reshape(-1, 3)
+        theta = np.asarray(CF(tuple(self.u.components[3:]))(located)).reshape(-1, 3)
+        corner = (np.arange(n2)[:, None] * (n1 + 1) + np.arange(n1)[None, :]).ravel()
+        triangles = np.concatenate([np.stack([corner, corner + 1, corner + n1 + 2], axis=1),
+                                    np.stack([corner, corner + n1 + 2, corner + n1 + 1], axis=1)])
+        return X, triangles, {"u0": u, "|u0|": np.linalg.norm(u, axis=1), "theta": theta}
 
     def summary(self) -> dict:
         out = {"geometry": self.geometry, "thickness": self.thickness, "ndof": self.ndof,
@@ -366,6 +382,7 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
     return ShellSolution(mesh=mesh, u=gfu, X=X, ndof=fes.ndof, geometry=geometry_source, thickness=t,
                          max_deflection=float(along[k]), max_deflection_at=tuple(float(v) for v in xi[k]),
                          max_displacement=float(np.linalg.norm(uq, axis=1).max()),
+                         elements=tuple(elements),
                          quadrature={"xi": xi, "X": geom["X"], "weights": area_weights}, timings=timings)
 
 

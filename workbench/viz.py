@@ -15,7 +15,7 @@ from .sampling import evaluate_mapped, subdivided_tets, subdivided_triangles
 from .stages import POTENTIALS
 from .vtu import SampledGrid
 
-__all__ = ["sample_fields", "to_pyvista", "result_fields", "result_arrays", "result_grid", "write_vtu", "render", "render_isolines", "morphogenesis_fields",
+__all__ = ["render_shell", "sample_fields", "to_pyvista", "result_fields", "result_arrays", "result_grid", "write_vtu", "render", "render_isolines", "morphogenesis_fields",
            "write_time_series", "render_state", "nice_range", "arrow_glyphs"]
 
 
@@ -268,6 +268,45 @@ def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, wi
     plotter.add_text(title, font_size=10, color="black")
     _axes(plotter)
     plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
+    image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
+    plotter.close()
+    return image
+
+
+def nice_scale(target: float) -> float:
+    """The 1-2-5 number nearest below ``target`` (a displacement magnification)."""
+    if not (target > 0 and math.isfinite(target)):
+        return 1.0
+    decade = 10.0 ** math.floor(math.log10(target))
+    return max(m for m in (1.0, 2.0, 5.0, 10.0) if m * decade <= target * (1 + 1e-12)) * decade
+
+
+def render_shell(points, triangles, displacement, up, path=None, title: str = "", window_size=(1000, 800)):
+    """The shell's middle surface deformed (magnified so the largest displacement is a tenth of
+    the surface's extent, a 1-2-5 factor), coloured by |u0|, over the undeformed surface in grey,
+    seen obliquely from above (``up``: against the load) and from the side of its shorter extent.
+    Returns the image; writes ``path`` (PNG) if given."""
+    pv = _pyvista()
+    faces = np.column_stack([np.full(len(triangles), 3), triangles]).ravel()
+    undeformed = pv.PolyData(np.asarray(points, dtype=float), faces)
+    size = np.ptp(np.asarray(points), axis=0).max()
+    largest = float(np.linalg.norm(displacement, axis=1).max())
+    scale = nice_scale(0.1 * size / largest) if largest > 0 else 1.0
+    deformed = pv.PolyData(np.asarray(points) + scale * np.asarray(displacement), faces)
+    deformed.point_data["|u0|"] = np.linalg.norm(displacement, axis=1)
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    plotter.set_background("white")
+    plotter.add_mesh(undeformed, color="lightgrey", opacity=0.35, show_edges=False)
+    plotter.add_mesh(deformed, scalars="|u0|", cmap="viridis", **_bar("|u0|", deformed.point_data["|u0|"], "µm"))
+    plotter.add_text((title + ", " if title else "") + f"middle surface, displacement x{scale:g} (grey: undeformed)",
+                     font_size=10, color="black")
+    _axes(plotter)
+    up = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    across = np.asarray(points) - np.mean(points, axis=0)
+    across -= np.outer(across @ up, up)
+    # the horizontal directions of the largest and smallest extent (principal axes)
+    _, _, axes = np.linalg.svd(across, full_matrices=False)
+    plotter.view_vector(tuple(0.7 * up + 1.0 * axes[1] + 0.6 * axes[0]), viewup=tuple(up))
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
     return image
