@@ -163,3 +163,81 @@ def test_run_writes_the_deformed_shell(tmp_path):
 def test_nice_scale_is_the_1_2_5_number_below():
     from workbench.viz import nice_scale
     assert [nice_scale(v) for v in (7.3, 10.0, 0.034, 1.9)] == [5.0, 10.0, 0.02, 1.0]
+
+
+PLATE = {"kind": "slab", "needs": ["shell_mechanics"], "geometry": {"Lx": 100.0, "Ly": 100.0, "h": 10.0},
+         "shell": {"geometry": "exact", "E": 1e4, "nu": 0.3, "load_per": "area", "weight": 1.0,
+                   "direction": [0, 0, -1], "supports": {f: "diaphragm" for f in ("x-", "x+", "y-", "y+")}}}
+
+
+def _rigid_energies(data, X, order, n=4):
+    """Rayleigh quotient U.AU / U.U and |AU| / |U| of the six rigid motions (u0 = c + w ^ X,
+    theta = w, interpolated) and of a bending field, on the unsupported shell."""
+    from ngsolve import CF, Cross, GridFunction, InnerProduct, TaskManager, x, y
+
+    from workbench.shell_mechanics import shell_forms
+    scene = scene_from_dict({**data, "shell": {**data["shell"], "supports": {}}})
+    forms = shell_forms(scene.geometry, scene.shell, "exact", (n, n), order)
+    with TaskManager():
+        forms.a.Assemble()
+    modes = {}
+    for k, name in enumerate("xyz"):
+        e = CF(tuple(float(k == j) for j in range(3)))
+        modes["t" + name] = (e, CF((0, 0, 0)))
+        modes["r" + name] = (Cross(e, X), e)
+    modes["bending"] = (CF((0, 0, (1 - x * x) * (1 - y * y))), CF((0, 0, 0)))
+    out = {}
+    for name, (u, theta) in modes.items():
+        g = GridFunction(forms.fes)
+        for c in range(3):
+            g.components[c].Set(u[c])
+            g.components[3 + c].Set(theta[c])
+        Au = g.vec.CreateVector()
+        Au.data = forms.a.mat * g.vec
+        out[name] = (InnerProduct(Au, g.vec) / InnerProduct(g.vec, g.vec), Au.Norm() / g.vec.Norm())
+    return out
+
+
+def test_rigid_motions_give_no_strain_and_no_reaction():
+    from ngsolve import CF, cos, sin, x, y
+    # the plate: every rigid motion is linear in (V1, V2), so the space holds it exactly
+    plate = _rigid_energies(PLATE, CF((50 * x, 50 * y, 0)), order=4)
+    bend_energy, bend_force = plate.pop("bending")
+    for name, (energy, force) in plate.items():
+        # measured <= 1.2e-15 and 2e-12 of the bending field's: round-off
+        assert abs(energy) < 1e-12 * bend_energy and force < 1e-9 * bend_force, name
+    # the curved panel: translations are exact; the rotations' w ^ X (trigonometric in V1) is
+    # interpolated, so their energy falls with the order (measured 2.1e-2 at p = 2, 1.4e-8 at p = 4)
+    phi0 = math.radians(40.0)
+    panel = {"kind": "cylinder_panel", "needs": ["shell_mechanics"],
+             "geometry": {"R": 25.0, "L": 20.0, "h": 2.0, "half_angle": 40.0},
+             "shell": {"geometry": "exact", "E": 1e4, "nu": 0.3}}
+    X = CF((25 * sin(phi0 * x), 25 * cos(phi0 * x), 10 * y))
+    low, high = _rigid_energies(panel, X, order=2), _rigid_energies(panel, X, order=4)
+    for name in ("tx", "ty", "tz"):
+        assert abs(high[name][0]) < 1e-12 * high["bending"][0], name
+    for name in ("rx", "ry", "rz"):
+        assert high[name][0] < 1e-4 * low[name][0] and high[name][0] < 1e-10 * high["bending"][0], name
+
+
+def _plate_error(h, order, n, points):
+    data = {**PLATE, "geometry": {**PLATE["geometry"], "h": h},
+            "shell": {**PLATE["shell"], "elements": [n, n], "order": order}}
+    scene = scene_from_dict(data)
+    solution = run_scene(scene, StageCache(), progress=False).outputs["shell_mechanics"]
+    w = solution.displacement(points) @ scene.shell.unit_direction
+    exact = scene.geometry.exact_plate_deflection(1e4, 0.3, 1.0, points * 50.0, t=h)
+    return math.sqrt(np.mean((w - exact) ** 2) / np.mean(exact ** 2))
+
+
+@pytest.mark.parametrize("order", [2, 3, 4])
+def test_plate_converges_to_the_closed_form_at_the_expected_rate(order):
+    """The hard simply supported square plate under a uniform load (t/L = 0.1: shear matters), against
+    Navier's series with the Kirchhoff-Mindlin relation; the RMS deflection error at 400 random
+    points should fall like h^(p+1). Measured rates 8 -> 16: 3.43, 4.14, 4.61; the slack grows with
+    the order (Firedrake's convention), p + 1 - p/4."""
+    points = np.random.default_rng(0).uniform(-1, 1, (400, 2))
+    coarse, fine = _plate_error(10.0, order, 4, points), _plate_error(10.0, order, 8, points)
+    assert math.log2(coarse / fine) > order + 1 - order / 4, (coarse, fine)
+    # and the error itself (measured 7.1e-4, 2.1e-5, 8.8e-7 at 8 x 8)
+    assert fine < {2: 1.5e-3, 3: 5e-5, 4: 2e-6}[order]

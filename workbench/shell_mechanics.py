@@ -269,14 +269,33 @@ def _store(irs, arrays: dict):
     return out
 
 
-def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], order: int,
-                potentials: tuple | None = None, mesh3d: "Mesh | None" = None) -> ShellSolution:
-    """Assemble and solve the shell (module docstring); ``potentials`` = (V1, V2, V3) on ``mesh3d``
-    for the electric geometry."""
-    from ngsolve import (CF, H1, BilinearForm, Cross, Det, GridFunction, Id, InnerProduct, Integrate, Inv,
-                         LinearForm, Norm, OuterProduct, TaskManager, Trace, dx, grad, x, y)
+@dataclass(frozen=True)
+class ShellForms:
+    """The shell's forms before assembly: the parameter mesh, the product space of (ux, uy, uz, thx,
+    thy, thz), the stiffness and load forms, the geometry at the quadrature points and the area."""
+
+    mesh: "Mesh"
+    fes: Any
+    a: Any
+    f: Any
+    xi: np.ndarray
+    geom: dict
+    irs: Any                   # the integration-rule space of the quadrature points
+    dxq: Any
+    dA: Any
+    area_weights: np.ndarray
+    dirichlet: list
+    thickness: float
+    timings: dict
+
+
+def shell_forms(shell, spec, geometry_source: str, elements: tuple[int, int], order: int,
+                potentials: tuple | None = None, mesh3d: "Mesh | None" = None) -> ShellForms:
+    """The stiffness (Eqs. 34-36 through the thickness) and load forms of the shell (module
+    docstring); ``potentials`` = (V1, V2, V3) on ``mesh3d`` for the electric geometry."""
+    from ngsolve import (CF, BilinearForm, Cross, Det, GridFunction, Id, InnerProduct, Inv, LinearForm, Norm,
+                         OuterProduct, Trace, dx, grad, x, y)
     from ngsolve.comp import IntegrationRuleSpace
-    from pyngcore import BitArray
 
     timings = {}
     t0 = time.perf_counter()
@@ -349,6 +368,22 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
             zeta = zh * t / 2
             J = Det(CF((A1 + zeta * N1, A2 + zeta * N2, Nn), dims=(3, 3)))
             f += (w * t / 2) * spec.weight * J * InnerProduct(direction, kv[0] + zeta * kv[3]) * dxq
+    return ShellForms(mesh=mesh, fes=fes, a=a, f=f, xi=xi, geom=geom, irs=irs, dxq=dxq, dA=dA, area_weights=area_weights,
+                      dirichlet=dirichlet, thickness=t, timings=timings)
+
+
+def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], order: int,
+                potentials: tuple | None = None, mesh3d: "Mesh | None" = None) -> ShellSolution:
+    """Assemble and solve the shell (:func:`shell_forms`)."""
+    from ngsolve import CF, H1, GridFunction, Integrate, TaskManager
+    from pyngcore import BitArray
+
+    forms = shell_forms(shell, spec, geometry_source, elements, order, potentials, mesh3d)
+    mesh, fes, a, f, xi, geom = forms.mesh, forms.fes, forms.a, forms.f, forms.xi, forms.geom
+    dxq, dA, area_weights, dirichlet, t = forms.dxq, forms.dA, forms.area_weights, forms.dirichlet, forms.thickness
+    area = float(area_weights.sum())
+    timings = dict(forms.timings)
+    t0 = time.perf_counter()
     with TaskManager():
         a.Assemble()
         f.Assemble()
@@ -373,7 +408,7 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
                              f"relative residual is {res / scale:.1e}; a load with a resultant along an unrestrained "
                              "translation or rotation has no equilibrium - support the shell against it")
     X = GridFunction(H1(mesh, order=order) ** 3)
-    Xgf = _store(irs, {"X": geom["X"]})["X"]
+    Xgf = _store(forms.irs, {"X": geom["X"]})["X"]
     _project(X, Xgf, dxq)
     # the largest displacement at the quadrature points (the solution's own points)
     uq = np.asarray(CF(tuple(gfu.components[:3]))(mesh(xi[:, 0], xi[:, 1]))).reshape(-1, 3)

@@ -54,6 +54,36 @@ class Slab(Shell):
             return p[:, 2].copy(), np.tile([0.0, 0.0, 1.0], (len(p), 1))
         return plane, "true"
 
+    def parametric_surface(self):
+        """(xi1, xi2) in [-1, 1]^2 -> the middle plane z = 0 at (Lx xi1 / 2, Ly xi2 / 2), normal e_z."""
+        def plane(xi):
+            X = np.column_stack([self.Lx / 2 * xi[:, 0], self.Ly / 2 * xi[:, 1], np.zeros(len(xi))])
+            return X, np.tile([0.0, 0.0, 1.0], (len(xi), 1))
+        return plane
+
+    def exact_plate_deflection(self, E: float, nu: float, q: float, points: np.ndarray, t: float | None = None,
+                               shear_correction: float = 5.0 / 6.0, terms: int = 199) -> np.ndarray:
+        """Deflection (along the load) of the Reissner-Mindlin plate with hard simple supports on all
+        four edges (w = 0, no rotation along the edge) under a uniform load q per area, at points
+        (n, 2): Navier's series for Kirchhoff, w_K = 16 q / (pi^6 D) sum_{m,n odd} s_m s_n / (m n
+        (m^2/Lx^2 + n^2/Ly^2)^2), plus the shear part M_K / (k G t) with the moment sum M_K = -D
+        Laplace(w_K) (the Kirchhoff-Mindlin relation of simply supported polygonal plates; Wang,
+        Reddy & Lee, Shear Deformable Beams and Plates, 2000, Sect. 6.2). The series' tail is
+        below 1e-8 relative with the default 199 terms per direction."""
+        t = self.h if t is None else t
+        D = E * t ** 3 / (12 * (1 - nu ** 2))
+        G = E / (2 * (1 + nu))
+        x = np.asarray(points)[:, 0] + self.Lx / 2
+        y = np.asarray(points)[:, 1] + self.Ly / 2
+        odd = np.arange(1, terms + 1, 2, dtype=float)
+        sx = np.sin(np.pi * np.outer(x, odd) / self.Lx)   # (points, m)
+        sy = np.sin(np.pi * np.outer(y, odd) / self.Ly)
+        k2 = (odd[:, None] / self.Lx) ** 2 + (odd[None, :] / self.Ly) ** 2
+        mn = odd[:, None] * odd[None, :]
+        kirchhoff = 16 * q / (np.pi ** 6 * D) * np.einsum("pm,pn,mn->p", sx, sy, 1 / (mn * k2 ** 2))
+        moment_sum = 16 * q / np.pi ** 4 * np.einsum("pm,pn,mn->p", sx, sy, 1 / (mn * k2))
+        return kirchhoff + moment_sum / (shear_correction * G * t)
+
     def exact_mean_drift_over_h(self) -> float:
         return 0.0
 
