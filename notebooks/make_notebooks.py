@@ -529,6 +529,101 @@ print("WORKBENCH_CHECK " + json.dumps(check))""")
 ]
 
 
+SHELL = [
+    new_markdown_cell("""# 07 · Thick-shell mechanics from the electric coordinates (Sect. 4, Eqs. 32-36, Fig. 9)
+
+The double-curvature patch of the Table 1 ellipsoid under its own weight: Reissner-Mindlin kinematics
+x = X + zeta n0, u = u0 + zeta theta ^ n0 on the face-pair coordinates (V1, V2), with the middle
+surface X, its tangents (Eq. 31) and n0 = grad V3 / |grad V3| (Eq. 20) taken from the potentials.
+Clamped on the z- and z+ faces, free on theta- and theta+; the weight acts along -x. The same body as
+a 3D solid is the reference (`solid_reference`). docs/theory.md §6 says what the stage computes."""),
+    new_code_cell("""import os, tempfile, json, time, dataclasses
+from pathlib import Path
+from IPython.display import Image, display
+import numpy as np
+from workbench import load_scene, viz
+from workbench.pipeline import run_scene
+from workbench.cli import table
+from workbench.vtu import SampledGrid
+
+# the test suite runs this notebook headless with WORKBENCH_NOTEBOOK_SMALL=1 (cheaper orders)
+SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
+small = ["order=3", "shell.order=3", "shell.elements=[6, 6]", "shell.solid_order=2"] if SMALL else []
+scene = load_scene(Path("..") / "geometries" / "shell_weight.toml", small)
+scene.shell"""),
+    new_code_cell("""results = run_scene(scene)
+summary = results.summary()
+print(table(summary))"""),
+    new_markdown_cell("""## The deflection
+The middle surface deformed by u0 (magnified to a tenth of the patch's extent; the factor is in the
+title) over the undeformed one in grey, coloured by |u0| in µm. The free edges sag most."""),
+    new_code_cell("""out = Path(tempfile.mkdtemp())
+shell = results.outputs["shell_mechanics"]
+points, triangles, data = shell.sampled()
+up = -scene.shell.unit_direction   # against the weight
+viz.render_shell(points, triangles, data["u0"], up, path=out / "deflection.png", title=scene.name)
+display(Image(filename=str(out / "deflection.png")))"""),
+    new_markdown_cell("""## In 3D, and a thickness slider
+Drag to rotate. The slider re-solves the patch at another thickness: re-mesh, V1, V2, V3, then the
+shell (the solid reference is left out here: it is the slow part). The weight grows like h, the
+bending stiffness like h^3 and the membrane stiffness like h: a flat plate would deflect like h^-2,
+a pure membrane the same at every h. The readout's w h^2 / (w h^2 at the scene's h) says where the
+curved patch lies between them (1: bending alone; measured 0.68 at h = 10 µm)."""),
+    new_code_cell("""import ipywidgets as widgets
+from workbench.live import ShellView
+
+MAGNIFICATION = 10.0
+
+def deformed_grid(solution):
+    points, triangles, data = solution.sampled()
+    return SampledGrid(points + MAGNIFICATION * data["u0"], triangles, data).to_pyvista()
+
+view = ShellView(deformed_grid(shell), ["u0"], units={"u0": "µm"}, clip_axis="off", magnification=MAGNIFICATION,
+                 title=f"{scene.name}: h = {scene.geometry.h:g} µm", view_vector=tuple(0.7 * up + (0.0, 1.0, 0.6)),
+                 view_up=tuple(up))
+h_slider = widgets.FloatSlider(value=scene.geometry.h, min=7.5, max=20.0, step=2.5, readout_format=".1f",
+                               description="h [µm]", continuous_update=False)
+label = widgets.HTML()
+label.add_class("wb-readout")
+h0, w0 = scene.geometry.h, summary["shell"]["max_deflection"]
+
+def update(change=None):
+    t0 = time.perf_counter()
+    h = round(h_slider.value, 1)
+    s = scene.replace(geometry=dataclasses.replace(scene.geometry, h=h), needs=("shell_mechanics",))
+    r = run_scene(s)
+    d = r.summary()["shell"]
+    view.set_grid(deformed_grid(r.outputs["shell_mechanics"]), title=f"{scene.name}: h = {h:g} µm")
+    label.value = (f"h = {h:g} µm: max deflection {d['max_deflection']:.4g} µm, centre {d['centre_deflection']:.4g} µm, "
+                   f"w h^2 / (w h^2 at h = {h0:g}) = {d['max_deflection'] * h ** 2 / (w0 * h0 ** 2):.3f}; "
+                   f"{time.perf_counter() - t0:.1f} s")
+
+h_slider.observe(update, names="value")
+update()
+widgets.VBox([h_slider, label, view.widget])"""),
+    new_code_cell("""# what the slider does, run here so a headless run checks it: a thinner patch deflects more
+before = label.value
+h_slider.value = 10.0
+assert label.value != before and "h = 10" in label.value, label.value
+print(label.value)"""),
+    new_markdown_cell("""## The shell against the 3D solid
+This run's difference, then the table of benchmarks/shell.py (the scene's own resolution, four
+thicknesses). The difference stays near 1.5 % in L2 as h falls from 20 to 7.5 µm: at the smaller h
+the order-3 solid on two layers limits it, so this table does not show the model error vanishing
+(see docs/theory.md §6)."""),
+    new_code_cell("""c = summary["shell"]["shell_vs_solid"]
+print(f"this run: rel. L2 {c['rel_l2']:.3e}, at the solid's largest deflection {c['rel_difference_at_max']:.3e}")
+bench = json.loads((Path("..") / "benchmarks" / "results" / "shell.json").read_text())
+print(f"{'h [µm]':>7} {'shell max':>10} {'solid max':>10} {'rel. L2':>9} {'at max':>9}")
+for row in bench["shell_vs_solid"]:
+    print(f"{row['h']:>7g} {row['max_deflection']:>10.4f} {row['solid_max_deflection']:>10.4f} "
+          f"{row['rel_l2']:>9.2e} {row['rel_difference_at_max']:>9.2e}")"""),
+    new_code_cell("""check = {"max_deflection": summary["shell"]["max_deflection"], "rel_l2": c["rel_l2"],
+         "small": SMALL, "h10": float(label.value.split("max deflection ")[1].split(" ")[0])}
+print("WORKBENCH_CHECK " + json.dumps(check))""")
+]
+
+
 def write(name, cells):
     nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                             "language": "python"}})
@@ -542,3 +637,4 @@ if __name__ == "__main__":
     write("04_convergence.ipynb", CONVERGENCE)
     write("05_sweeps.ipynb", SWEEPS)
     write("06_morphogenesis.ipynb", MORPHOGENESIS)
+    write("07_shell_mechanics.ipynb", SHELL)

@@ -31,13 +31,16 @@ def free_port() -> int:
 
 
 class Lab:
-    """A JupyterLab server over ``folder`` (notebooks/ and geometries/ copied there); kernels start
+    """A JupyterLab server over ``folder`` (notebooks/, geometries/ and benchmarks/results/ copied there,
+    the repository's layout); kernels start
     with ``WORKBENCH_NOTEBOOK_SMALL=1`` and the interactive 3D view (``WORKBENCH_VIEW`` unset)."""
 
     def __init__(self, folder: Path, small: bool = True):
         self.folder = folder
         shutil.copytree(ROOT / "notebooks", folder / "notebooks", ignore=shutil.ignore_patterns("*.py", ".ipynb_*"))
         shutil.copytree(ROOT / "geometries", folder / "geometries")
+        # the published tables a notebook quotes (07: benchmarks/results/shell.json)
+        shutil.copytree(ROOT / "benchmarks" / "results", folder / "benchmarks" / "results")
         self.port = free_port()
         env = dict(os.environ)
         env.pop("WORKBENCH_VIEW", None)

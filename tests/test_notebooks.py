@@ -222,6 +222,26 @@ def test_06_morphogenesis(execute):
         assert rows[0]["picture_s"] is not None, rows
 
 
+
+@pytest.mark.browser
+def test_07_shell_mechanics(execute):
+    run = execute("07_shell_mechanics.ipynb")
+    check, images = run.check, run.images
+    assert images and check["small"]
+    # the small settings (V3 at order 3, a 6 x 6 shell at p = 3, a quadratic solid) against the
+    # scene's own resolution in benchmarks/results/shell.json: measured 0.67 % (h = 15) and 0.37 %
+    # (h = 10) below it; 1.5 % leaves a factor 2
+    rows = {r["h"]: r for r in json.loads((NOTEBOOKS.parent / "benchmarks/results/shell.json").read_text())["shell_vs_solid"]}
+    assert check["max_deflection"] == pytest.approx(rows[15.0]["max_deflection"], rel=0.015)
+    assert check["h10"] == pytest.approx(rows[10.0]["max_deflection"], rel=0.015)
+    # the shell against the solid at these settings: measured 1.57e-2 (tests/test_shell_mechanics.py
+    # bounds the scene's own at 3e-2)
+    assert check["rel_l2"] < 3e-2
+    if run.page is not None:
+        rows = move_slider(run, "07_shell_mechanics", "h [µm]", ["12.5"])
+        assert "h = 12.5 µm" in rows[0]["readout"]
+        assert rows[0]["picture_s"] is not None, rows  # the 3D view moved
+
 def test_tracked_notebooks_have_no_outputs():
     """Autosave writes outputs into the notebooks a user opened: they are not committed (run
     ``python notebooks/make_notebooks.py`` to write them clean again)."""

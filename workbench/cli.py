@@ -68,6 +68,18 @@ def table(summary: dict) -> str:
                 "max_volume_rel_error", "max_penetration_um", "min_det_F"):
         if key in summary:
             rows.append((key, summary[key]))
+    if "shell" in summary:
+        sh = summary["shell"]
+        rows.append(("shell: geometry, thickness, ndof", f"{sh['geometry']}, {sh['thickness']:g}, {sh['ndof']}"))
+        rows.append(("shell: max deflection (at V1, V2)",
+                     f"{sh['max_deflection']:.6g} ({sh['max_deflection_at'][0]:.3f}, {sh['max_deflection_at'][1]:.3f})"))
+        for name, value in sh.items():
+            if name.endswith("_deflection") and name != "max_deflection":
+                rows.append((f"shell: {name}", value))
+        if "shell_vs_solid" in sh:
+            c = sh["shell_vs_solid"]
+            rows.append(("shell vs solid: rel. L2, at the solid's max",
+                         f"{c['rel_l2']:.3e}, {c['rel_difference_at_max']:.3e} (solid {sh['solid']['ndof']} dofs)"))
     if "error" in summary:
         rows.append(("stopped", summary["error"]))
     for stage, seconds in summary["timings"].items():
