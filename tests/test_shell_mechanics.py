@@ -241,3 +241,18 @@ def test_plate_converges_to_the_closed_form_at_the_expected_rate(order):
     assert math.log2(coarse / fine) > order + 1 - order / 4, (coarse, fine)
     # and the error itself (measured 7.1e-4, 2.1e-5, 8.8e-7 at 8 x 8)
     assert fine < {2: 1.5e-3, 3: 5e-5, 4: 2e-6}[order]
+
+
+def test_plate_shell_approaches_the_3d_solid_as_it_thins():
+    """The hard simply supported plate (t/L = 0.1, 0.05) against the 3D solid of the same body:
+    the Reissner-Mindlin model error of the deflection falls like (t/L)^2 in the interior. Measured
+    rel. L2 5.4e-4, 1.6e-4 (a rate of 1.73; 1.83 with quartic solids: the solid is resolved to ~4 %
+    of the difference); one-sided, a rate above 1.5."""
+    differences = []
+    for h, maxh in ((10.0, 12.5), (5.0, 8.0)):
+        data = {"kind": "slab", "order": 2, "needs": ["solid_reference"], "geometry": {"Lx": 100.0, "Ly": 100.0, "h": h},
+                "mesh": {"maxh": maxh, "min_layers": 1},
+                "shell": {**PLATE["shell"], "elements": [8, 8], "order": 4, "solid_order": 3}}
+        res = run_scene(scene_from_dict(data), StageCache(), progress=False)
+        differences.append(res.summary()["shell"]["shell_vs_solid"]["rel_l2"])
+    assert differences[1] < 3e-4 and math.log2(differences[0] / differences[1]) > 1.5, differences
