@@ -8,6 +8,9 @@
 3. Shell against solid (geometries/shell_weight.toml, the patch of Table 1 under its own weight): the
    electric shell's middle-surface displacement against the 3D solid as the thickness falls, and the
    electric geometry against the exact one.
+4. The hard simply supported square plate (L = 100) under a uniform load: the shell against Navier's
+   closed form (with the Kirchhoff-Mindlin relation) in mesh and order, and against the 3D solid as
+   t/L falls (the model error, expected ~ (t/L)^2).
 
 Prints the tables, writes benchmarks/results/shell.json.
 
@@ -35,6 +38,45 @@ def run(path: str, **changes):
     t0 = time.perf_counter()
     res = run_scene(scene, StageCache(), progress=False)
     return res.summary()["shell"], time.perf_counter() - t0
+
+
+PLATE = {"kind": "slab", "order": 2, "geometry": {"Lx": 100.0, "Ly": 100.0, "h": 10.0}, "mesh": {"min_layers": 1},
+         "shell": {"geometry": "exact", "E": 1e4, "nu": 0.3, "load_per": "area", "weight": 1.0,
+                   "direction": [0, 0, -1], "supports": {f: "diaphragm" for f in ("x-", "x+", "y-", "y+")}}}
+
+
+def plate_rows(quick: bool):
+    import numpy as np
+
+    from workbench import scene_from_dict
+    from workbench.pipeline import StageCache, run_scene
+
+    points = np.random.default_rng(0).uniform(-1, 1, (400, 2))
+    closed = []
+    for p in (2, 3, 4):
+        for n in (4, 8) if quick else (2, 4, 8, 16):
+            data = {**PLATE, "needs": ["shell_mechanics"], "shell": {**PLATE["shell"], "elements": [n, n], "order": p}}
+            scene = scene_from_dict(data)
+            t0 = time.perf_counter()
+            sol = run_scene(scene, StageCache(), progress=False).outputs["shell_mechanics"]
+            w = sol.displacement(points) @ scene.shell.unit_direction
+            exact = scene.geometry.exact_plate_deflection(1e4, 0.3, 1.0, points * 50.0)
+            closed.append({"order": p, "n": n, "ndof": sol.ndof, "wall_s": time.perf_counter() - t0,
+                           "rel_error": float(np.sqrt(np.mean((w - exact) ** 2) / np.mean(exact ** 2)))})
+    solid = []
+    cases = ((10.0, 12.5, 3), (5.0, 8.0, 3)) if quick else \
+        ((20.0, 12.5, 3), (10.0, 12.5, 3), (5.0, 8.0, 3), (10.0, 12.5, 4), (5.0, 8.0, 4), (2.5, 5.0, 3))
+    for h, maxh, solid_order in cases:
+        data = {**PLATE, "needs": ["solid_reference"], "geometry": {**PLATE["geometry"], "h": h},
+                "mesh": {"maxh": maxh, "min_layers": 1},
+                "shell": {**PLATE["shell"], "elements": [8, 8], "order": 4, "solid_order": solid_order}}
+        t0 = time.perf_counter()
+        s = run_scene(scene_from_dict(data), StageCache(), progress=False).summary()["shell"]
+        c = s["shell_vs_solid"]
+        solid.append({"t_over_L": h / 100.0, "solid_order": solid_order, "solid_ndof": s["solid"]["ndof"],
+                      "rel_l2": c["rel_l2"], "rel_difference_at_max": c["rel_difference_at_max"],
+                      "wall_s": time.perf_counter() - t0})
+    return closed, solid
 
 
 def main() -> None:
@@ -94,6 +136,17 @@ def main() -> None:
     for r in rows:
         print(f"{r['h']:>5} {r['max_deflection']:>10.4f} {r['solid_max_deflection']:>10.4f} {r['rel_l2']:>8.2e} "
               f"{r['rel_difference_at_max']:>8.2e} {r['electric_vs_exact']:>10.2e} {r['solid_ndof']:>10} {r['wall_s']:>7.1f}")
+    rows = plate_rows(args.quick)
+    out["plate_closed_form"], out["plate_vs_solid"] = rows
+    print("\nHard simply supported plate, t/L = 0.1: RMS deflection error against the closed form")
+    print(f"{'p':>3} {'n':>3} {'rel. error':>11} {'wall s':>7}")
+    for r in out["plate_closed_form"]:
+        print(f"{r['order']:>3} {r['n']:>3} {r['rel_error']:>11.2e} {r['wall_s']:>7.2f}")
+    print("\nPlate: the shell against the 3D solid as it thins")
+    print(f"{'t/L':>6} {'solid p':>7} {'solid dofs':>10} {'rel. L2':>9} {'at max':>9} {'wall s':>7}")
+    for r in out["plate_vs_solid"]:
+        print(f"{r['t_over_L']:>6} {r['solid_order']:>7} {r['solid_ndof']:>10} {r['rel_l2']:>9.2e} "
+              f"{r['rel_difference_at_max']:>9.2e} {r['wall_s']:>7.1f}")
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "shell.json").write_text(json.dumps(out, indent=1))
     print(f"\nwrote {RESULTS / 'shell.json'}")
