@@ -256,3 +256,48 @@ def test_plate_shell_approaches_the_3d_solid_as_it_thins():
         res = run_scene(scene_from_dict(data), StageCache(), progress=False)
         differences.append(res.summary()["shell"]["shell_vs_solid"]["rel_l2"])
     assert differences[1] < 3e-4 and math.log2(differences[0] / differences[1]) > 1.5, differences
+
+
+def test_line_load_on_a_cantilever_plate_is_the_timoshenko_beam():
+    """A plate clamped on x- with a line load along its free edge x+ and nu = 0 bends cylindrically:
+    the tip deflection is Timoshenko's P L^3 / (3 E I) + P L / (k G A), cubic in x, so p >= 3
+    reproduces it (measured 1.6e-12 at 4 x 1, p = 3; 3.0e-3 at 8 x 2, p = 2), the same across the width."""
+    L, b, h, E, q = 100.0, 20.0, 2.0, 1e4, 0.01
+    data = {"kind": "slab", "needs": ["shell_mechanics"], "geometry": {"Lx": L, "Ly": b, "h": h},
+            "shell": {"geometry": "exact", "E": E, "nu": 0.0, "weight": 0.0, "direction": [0, 0, -1],
+                      "elements": [4, 1], "order": 3, "supports": {"x-": "clamped"},
+                      "line_loads": {"x+": [0.0, 0.0, -q]}, "points": {"tip": [1.0, 0.0]}}}
+    res = run_scene(scene_from_dict(data), StageCache(), progress=False)
+    P, inertia, area, G = q * b, b * h ** 3 / 12, b * h, E / 2
+    exact = P * L ** 3 / (3 * E * inertia) + P * L / (5 / 6 * G * area)
+    tip = -res.outputs["shell_mechanics"].displacement(np.array([[1.0, -1.0], [1.0, 0.0], [1.0, 1.0]]))[:, 2]
+    assert np.abs(tip / exact - 1).max() < 1e-9   # round-off of the clamped plate's stiffness
+    assert res.summary()["shell"]["tip"] == pytest.approx(exact, rel=1e-9)
+
+
+def test_point_loads_are_reciprocal():
+    """Maxwell-Betti on the curved roof: the displacement at B along F_B under F_A equals the
+    displacement at A along F_A under F_B (the point force is the work of F on u0(xi) through the same
+    shape functions that evaluate u0 there: the discrete system is symmetric)."""
+    a, b = (0.3, -0.2), (-0.5, 0.6)
+    # no z-component: the diaphragms leave the roof free to slide along z (such a load is refused)
+    fa, fb = np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.3, 0.0])
+
+    def response(at, force, probe):
+        res = roof(elements=[4, 4], order=4, weight=0.0, point_loads={"F": [*at, *force]})
+        return res.outputs["shell_mechanics"].displacement(np.array([probe]))[0]
+
+    ab = response(a, fa, b) @ fb
+    ba = response(b, fb, a) @ fa
+    assert abs(ab) > 0 and ab == pytest.approx(ba, rel=1e-8)
+
+
+@pytest.mark.parametrize("shell, needs, message", [
+    ({"point_loads": {"P": [1.5, 0.0, 0.0, 0.0, -1.0]}}, ["shell_mechanics"], "shell.point_loads.P"),
+    ({"line_loads": {"top": [0.0, 0.0, -1.0]}}, ["shell_mechanics"], "shell.line_loads: face 'top'"),
+    ({"line_loads": {"theta+": [0.0, -1.0]}}, ["shell_mechanics"], "shell.line_loads.theta\\+"),
+    ({"point_loads": {"P": [0.0, 0.0, 0.0, 0.0, -1.0]}}, ["solid_reference"], "no finite 3D-solid solution"),
+])
+def test_bad_concentrated_loads_are_refused_before_meshing(shell, needs, message):
+    with pytest.raises(SceneError, match=message):
+        scene_from_dict({**ROOF, "needs": needs, "shell": {**ROOF["shell"], **shell}})

@@ -300,7 +300,9 @@ class ShellSpec:
     ``geometry``: the middle surface from the potentials (electric, Eqs. 20, 31) or the shell's exact
     parametrization. ``thickness`` 0: geometry.h. ``supports``: lateral face -> clamped,
     simply_supported, diaphragm, symmetry or free (the default). The load is a weight ``weight``
-    along ``direction``, per unit ``load_per`` volume or area. ``elements``: quadrilaterals along
+    along ``direction``, per unit ``load_per`` volume or area, plus ``point_loads`` (name -> (V1, V2,
+    Fx, Fy, Fz): a force on the middle surface) and ``line_loads`` (lateral face -> (fx, fy, fz): a
+    force per unit length along its edge of the middle surface). ``elements``: quadrilaterals along
     (V1, V2), of ``order``; ``solid_order`` for the 3D solid. ``points``: name -> (V1, V2) of the
     middle surface, reported as the displacement along the load direction."""
 
@@ -316,6 +318,8 @@ class ShellSpec:
     order: int = 4
     solid_order: int = 3
     points: tuple = ()
+    point_loads: tuple = ()
+    line_loads: tuple = ()
 
     def validate(self) -> None:
         if self.geometry not in SHELL_GEOMETRIES:
@@ -349,6 +353,15 @@ class ShellSpec:
         for name, xi in self.points:
             if len(xi) != 2 or not all(isinstance(v, (int, float)) and -1 <= v <= 1 for v in xi):
                 raise SceneError(f"shell.points.{name} = {list(xi)!r}: must be (V1, V2) in [-1, 1]^2")
+        for name, value in self.point_loads:
+            if (len(value) != 5 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)
+                    or not all(-1 <= v <= 1 for v in value[:2])):
+                raise SceneError(f"shell.point_loads.{name} = {list(value)!r}: must be (V1, V2, Fx, Fy, Fz), "
+                                 "finite, with (V1, V2) in [-1, 1]^2")
+        for face, value in self.line_loads:
+            if len(value) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+                raise SceneError(f"shell.line_loads.{face} = {list(value)!r}: must be (fx, fy, fz), finite "
+                                 "(a force per unit length)")
 
     @property
     def lame(self) -> tuple[float, float]:
@@ -364,7 +377,8 @@ class ShellSpec:
     def to_data(self) -> dict:
         out = dataclasses.asdict(self)
         out["supports"] = dict(self.supports)
-        out["points"] = {k: list(v) for k, v in self.points}
+        for key in ("points", "point_loads", "line_loads"):
+            out[key] = {k: list(v) for k, v in getattr(self, key)}
         out["direction"], out["elements"] = list(self.direction), list(self.elements)
         return out
 
@@ -374,7 +388,7 @@ def _shell_data(data: Any) -> Any:
     if not isinstance(data, Mapping):
         return data
     data = dict(data)
-    for key in ("supports", "points"):
+    for key in ("supports", "points", "point_loads", "line_loads"):
         value = data.get(key)
         if isinstance(value, Mapping):
             data[key] = tuple(sorted((str(k), tuple(v) if isinstance(v, list) else v) for k, v in value.items()))
@@ -521,16 +535,20 @@ class Scene:
             _check_active_amplitudes(self)
         if "shell_mechanics" in self.stages():
             faces = [f for pair in g.face_pairs.values() for f in pair]
-            for face, _ in self.shell.supports:
-                if face not in faces:
-                    raise SceneError(f"shell.supports: face {face!r} is not a lateral face of {g}; its faces: "
-                                     f"{', '.join(faces)}")
+            for key, entries in (("supports", self.shell.supports), ("line_loads", self.shell.line_loads)):
+                for face, _ in entries:
+                    if face not in faces:
+                        raise SceneError(f"shell.{key}: face {face!r} is not a lateral face of {g}; its faces: "
+                                         f"{', '.join(faces)}")
             if g.parametric_surface() is None:
                 raise SceneError(f"needs: 'shell_mechanics' requires a parametrized middle surface; {g} has none")
             from .shell_mechanics import dirichlet_per_component, solid_dirichlet
             dirichlet_per_component(g, self.shell)   # diaphragm and symmetry faces are coordinate planes
             if "solid_reference" in self.stages():
                 solid_dirichlet(g, self.shell)
+                if self.shell.point_loads or self.shell.line_loads:
+                    raise SceneError("needs: 'solid_reference' with shell.point_loads or line_loads: a concentrated "
+                                     "load has no finite 3D-solid solution (the displacement under it is infinite)")
 
     def to_dict(self) -> dict:
         """Plain data that :func:`scene_from_dict` turns back into this scene."""

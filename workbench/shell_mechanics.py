@@ -152,6 +152,15 @@ def surface_geometry_electric(mesh3d: "Mesh", potentials: tuple, xi: np.ndarray,
     return out
 
 
+def surface_geometry(shell, geometry_source: str, xi: np.ndarray, potentials: tuple | None = None,
+                     mesh3d: "Mesh | None" = None) -> dict:
+    """X, a1, a2, n, n_1, n_2 at parameter points from the exact parametrization or the potentials."""
+    exact = shell.parametric_surface()   # Scene.validate made sure there is one
+    if geometry_source == "exact":
+        return surface_geometry_exact(exact, xi)
+    return surface_geometry_electric(mesh3d, potentials, xi, exact(xi)[0])
+
+
 @dataclass(frozen=True)
 class ShellSolution:
     """The shell's displacement u0 and rotation theta (Cartesian GridFunctions on the parameter
@@ -286,6 +295,8 @@ class ShellForms:
     area_weights: np.ndarray
     dirichlet: list
     thickness: float
+    elements: tuple
+    order: int
     timings: dict
 
 
@@ -305,11 +316,7 @@ def shell_forms(shell, spec, geometry_source: str, elements: tuple[int, int], or
     coords = GridFunction(irs ** 2)
     coords.Set(CF((x, y)))
     xi = np.column_stack([np.array(coords.components[k].vec) for k in (0, 1)])
-    exact = shell.parametric_surface()   # Scene.validate made sure there is one
-    if geometry_source == "exact":
-        geom = surface_geometry_exact(exact, xi)
-    else:
-        geom = surface_geometry_electric(mesh3d, potentials, xi, exact(xi)[0])
+    geom = surface_geometry(shell, geometry_source, xi, potentials, mesh3d)
     # orient xi so that a1 ^ a2 points along n (a positive volume element)
     if np.mean(np.einsum("ni,ni->n", np.cross(geom["a1"], geom["a2"]), geom["n"])) < 0:
         geom["n"], geom["n1"], geom["n2"] = -geom["n"], -geom["n1"], -geom["n2"]
@@ -369,7 +376,7 @@ def shell_forms(shell, spec, geometry_source: str, elements: tuple[int, int], or
             J = Det(CF((A1 + zeta * N1, A2 + zeta * N2, Nn), dims=(3, 3)))
             f += (w * t / 2) * spec.weight * J * InnerProduct(direction, kv[0] + zeta * kv[3]) * dxq
     return ShellForms(mesh=mesh, fes=fes, a=a, f=f, xi=xi, geom=geom, irs=irs, dxq=dxq, dA=dA, area_weights=area_weights,
-                      dirichlet=dirichlet, thickness=t, timings=timings)
+                      dirichlet=dirichlet, thickness=t, elements=tuple(elements), order=order, timings=timings)
 
 
 def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], order: int,
@@ -387,6 +394,10 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
     with TaskManager():
         a.Assemble()
         f.Assemble()
+        for _, (v1, v2, *force) in spec.point_loads:
+            add_point_force(forms, (v1, v2), force)
+        for face, load in spec.line_loads:
+            add_line_load(forms, shell, face, load, geometry_source, potentials, mesh3d)
         timings["assemble"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         gfu = GridFunction(fes)
@@ -419,6 +430,43 @@ def solve_shell(shell, spec, geometry_source: str, elements: tuple[int, int], or
                          max_displacement=float(np.linalg.norm(uq, axis=1).max()),
                          elements=tuple(elements),
                          quadrature={"xi": xi, "X": geom["X"], "weights": area_weights}, timings=timings)
+
+
+def add_point_force(forms: ShellForms, xi, force) -> None:
+    """Add the work F . u0(xi) of a force on the middle surface at the parameter point xi to the load
+    vector (the shape functions of each displacement component at the point)."""
+    from ngsolve import VOL, ElementId
+
+    located = forms.mesh(float(xi[0]), float(xi[1]))
+    element = ElementId(VOL, located.nr)
+    for k in range(3):
+        if force[k] == 0:
+            continue
+        space = forms.fes.components[k]
+        shape = np.asarray(space.GetFE(element).CalcShape(*located.pnt[:2]))
+        offset = forms.fes.Range(k).start
+        for dof, value in zip(space.GetDofNrs(element), shape):
+            forms.f.vec[offset + dof] += force[k] * value
+
+
+def add_line_load(forms: ShellForms, shell, face: str, load, geometry_source: str, potentials=None,
+                  mesh3d=None, points_per_element: int | None = None) -> None:
+    """A force per unit length of the middle surface's edge along a lateral face: Gauss points
+    along the parameter edge, each a point force of the load times the edge's length element
+    |dX/ds| (from the same geometry as the shell) times its weight."""
+    edge = edge_names(shell).index(face)
+    n = forms.elements[0] if edge in (0, 2) else forms.elements[1]
+    count = points_per_element or forms.order + 2
+    nodes, weights = np.polynomial.legendre.leggauss(count)
+    breaks = np.linspace(-1, 1, n + 1)
+    s = (np.add.outer((breaks[:-1] + breaks[1:]) / 2, nodes * (breaks[1] - breaks[0]) / 2)).ravel()
+    w = np.tile(weights * (breaks[1] - breaks[0]) / 2, n)
+    side = -1.0 if edge in (0, 3) else 1.0
+    xi = np.column_stack([s, np.full_like(s, side)]) if edge in (0, 2) else np.column_stack([np.full_like(s, side), s])
+    geom = surface_geometry(shell, geometry_source, xi, potentials, mesh3d)
+    length = np.linalg.norm(geom["a1"] if edge in (0, 2) else geom["a2"], axis=1)
+    for point, factor in zip(xi, w * length):
+        add_point_force(forms, point, [factor * float(v) for v in load])
 
 
 def _component_space(mesh, order: int, dirichlet: list[str]):
