@@ -130,6 +130,12 @@ CASES = [
     (run("vfi_bean.toml", "active.kind=gastrulation"), 2, "active.kind = 'gastrulation'"),
     (run("vfi_bean.toml", "active.cell_contrast=1.5"), 2, "active.cell_contrast = 1.5"),
     (run("vfi_ellipsoid.toml", "geometry.slit=false"), 2, "needs the electric coordinates"),
+    # ---- your own geometry (the surfaces kind; the defects of the files themselves: tests/test_surfaces.py)
+    (run("segmented_bean.toml", "geometry.scale=1000"), 2, "set geometry.scale (e.g. scale = 0.001)"),
+    (run("segmented_bean.toml", "geometry.inner='data/missing.ply'"), 2, "missing.ply': no such file"),
+    (run("segmented_bean.toml", "geometry.surface='data/bean_outer.ply'"), 2, "give either both surfaces"),
+    (run("segmented_bean.toml", "geometry.pole_cut=0.3"), 2, "geometry.pole_cut = 0.3"),
+    (run("segmented_bean.toml", "needs=['angular_potential']"), 2, "requires a slit"),
     # ---- the command line
     (run("ellipsoid.toml", out="{file}"), 2, "is an existing file"),
     (run("ellipsoid.toml", out="{file}/below"), 2, "is a file, not a folder"),

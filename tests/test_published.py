@@ -204,3 +204,42 @@ def test_run_vs_script_outputs(tmp_path):
     assert f"ndof {summary['ndof']}" in script.stdout
     assert float(script.stdout.split("capacitance ")[1].split()[0]) == pytest.approx(summary["capacitance"], rel=1e-9)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces
+
+
+def _check_surfaces_row(row, tmp_path):
+    bench = benchmark("surfaces")
+    files, edge, count = bench.write_surfaces(row["subdivisions"], str(tmp_path))
+    assert (edge, count) == (pytest.approx(row["median_edge_um"], rel=1e-12), row["triangles"])
+    got = bench.run({**files, "h": bench.H}, "surfaces", row["curved"])
+    c_ref = published("surfaces")["reference_csg"]["capacitance"]
+    assert got["ne"] == row["ne"] and got["ndof"] == row["ndof"]
+    assert got["capacitance"] == pytest.approx(row["capacitance"], rel=1e-9)
+    assert abs(got["capacitance"] / c_ref - 1) == pytest.approx(row["capacitance_rel_error"], rel=0.01)
+    for key in ("boundary_to_exact_um", "mean_drift_over_h", "n0_angle_max_deg"):
+        assert got[key] == pytest.approx(row[key], rel=0.01), key
+
+
+def _surfaces_rows(cheap: bool):
+    return [r for r in published("surfaces")["rows"] if (r["subdivisions"] == 3) == cheap]
+
+
+@pytest.mark.parametrize("row", _surfaces_rows(True), ids=lambda r: f"k{r['subdivisions']} curved={r['curved']}")
+def test_surfaces_benchmark_row(row, tmp_path):
+    _check_surfaces_row(row, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", _surfaces_rows(False), ids=lambda r: f"k{r['subdivisions']} curved={r['curved']}")
+def test_surfaces_benchmark_other_row(row, tmp_path):
+    _check_surfaces_row(row, tmp_path)
+
+
+def test_surfaces_benchmark_reference():
+    """The CSG run the table is measured against is the README default scene's mesh and order."""
+    ref = published("surfaces")["reference_csg"]
+    thickness_ref = published("thickness")["reference"]["capacitance"]
+    assert abs(ref["capacitance"] / thickness_ref - 1) == pytest.approx(2.29e-7, rel=0.01)

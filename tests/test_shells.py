@@ -40,6 +40,10 @@ def test_registry_holds_one_class_per_module():
     assert {cls.__module__.rsplit(".", 1)[1] for cls in SHELLS.values()} == modules
     for kind, cls in SHELLS.items():
         assert issubclass(cls, Shell) and cls.kind == kind and cls.summary
+        if cls.path_fields:  # read from the user's files: no default shell (tests/test_surfaces.py)
+            with pytest.raises(GeometryError, match="needs files"):
+                cls().validate()
+            continue
         cls().validate()  # the defaults are a valid shell
         assert cls().features <= set(FEATURES)
 

@@ -284,7 +284,7 @@ def write_morphogenesis(results, out: Path) -> list:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
         render_state(m, png, z_cut=z_cut, scale=5.0,
-                     title=f"{scene.name}: load {states[k].load:.3f}, cut z = {z_cut:g}, displacement x5")
+                     title=f"{scene.name}: load {states[k].load:.3f}")  # render_state adds the cut and scale
         written.append(png)
     m.problem.restore(states[-1])
     if m.profile:

@@ -43,6 +43,8 @@ class MeshResult:
     quality: dict = field(default_factory=dict)
     generation: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)  # a distributed mesh: {"ne", "nv"} of the whole mesh
+    # a geometry given as a triangulation: how far the curved mesh lies from it (Shell.surface_deviation)
+    deviation: dict = field(default_factory=dict)
 
     @property
     def ne(self) -> int:
@@ -51,7 +53,7 @@ class MeshResult:
     def summary(self) -> dict:
         return {"ne": self.ne, "nv": self.counts.get("nv", self.mesh.nv), "curve_order": self.order,
                 "refinements": self.refinements, "layers": self.layers, "quality": self.quality,
-                **self.generation}
+                **({"surface_deviation": self.deviation} if self.deviation else {}), **self.generation}
 
     def warnings(self) -> list[str]:
         out = []
@@ -180,7 +182,7 @@ def _boundary_vertices_2d(mesh: "Mesh", faces: tuple[str, str]) -> tuple[np.ndar
 _TET_VOLUME = 1.0 / (6.0 * math.sqrt(2.0))
 
 
-def estimate_elements(scene: Any, curvature_safety: float | None = None) -> dict:
+def estimate_elements(scene: Any, curvature_safety: float | None = None, maxh: float | None = None) -> dict:
     """The element count the mesher expects, before Netgen runs: the shell's volume over the volume of
     a tetrahedron of the effective size s = min(maxh, smallest radius of curvature / curvature safety,
     thickness) (Netgen sizes elements by the curvature and keeps about one across the thickness),
@@ -189,7 +191,7 @@ def estimate_elements(scene: Any, curvature_safety: float | None = None) -> dict
     runaway meshes (a needle-thin inner surface, a torus tube of half a micrometre), not a forecast."""
     shell = scene.geometry
     cs = curvature_safety or scene.mesh.curvature_safety
-    maxh = shell.mesh_parameters(scene.mesh.maxh, cs)["maxh"]
+    maxh = shell.mesh_parameters(maxh or scene.mesh.maxh, cs)["maxh"]
     volume, radius = shell.size_hint()
     rim_length, rim_radius = shell.rim_hint()
     size = min(maxh, radius / cs if radius > 0 else 0.0, shell.h)
@@ -205,10 +207,10 @@ def estimate_elements(scene: Any, curvature_safety: float | None = None) -> dict
     return {"size_um": size, "base_elements": base, "refinements": refinements, "elements": base * factor}
 
 
-def check_element_budget(scene: Any, curvature_safety: float | None = None) -> dict:
+def check_element_budget(scene: Any, curvature_safety: float | None = None, maxh: float | None = None) -> dict:
     """Refuse, before Netgen runs, a mesh whose estimated element count (:func:`estimate_elements`)
     exceeds ``mesh.max_elements``; returns the estimate."""
-    estimate = estimate_elements(scene, curvature_safety)
+    estimate = estimate_elements(scene, curvature_safety, maxh)
     if not estimate["elements"] <= scene.mesh.max_elements:
         raise SceneError(
             f"the {scene.kind} mesh would have about {estimate['elements']:.3g} elements (effective size "
@@ -225,19 +227,19 @@ WORKER_ELEMENTS = 50_000
 
 
 def generate_mesh(scene: Any, curvature_safety: float | None = None,
-                  restrictions: np.ndarray | None = None) -> tuple["Mesh", float]:
+                  restrictions: np.ndarray | None = None, maxh: float | None = None) -> tuple["Mesh", float]:
     """Netgen volume mesh (straight, uncurved) of the scene's shell; seconds spent. The element
     budget is checked first; large meshes, or any mesh under a time limit, are generated in a worker
     process that Ctrl-C or the deadline terminates. ``restrictions``: rows (x, y, z, h), local
-    mesh sizes Netgen must respect (adaptive remeshing)."""
+    mesh sizes Netgen must respect (adaptive remeshing). ``maxh``: instead of ``scene.mesh.maxh``."""
     from ngsolve import Mesh
 
     from . import runtime
 
     shell = scene.geometry
     cs = curvature_safety or scene.mesh.curvature_safety
-    estimate = check_element_budget(scene, cs)
-    params = shell.mesh_parameters(scene.mesh.maxh, cs)
+    estimate = check_element_budget(scene, cs, maxh)
+    params = shell.mesh_parameters(maxh or scene.mesh.maxh, cs)
     restrictions = None if restrictions is None or len(restrictions) == 0 else np.asarray(restrictions, dtype=float)
     t0 = time.perf_counter()
     runtime.check_deadline("meshing")
@@ -248,7 +250,8 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
 
         from .parallel import world
         # nor may an MPI rank fork safely (the MPI library's state is not fork-safe)
-        in_worker_ok = not multiprocessing.current_process().daemon and world() is None
+        in_worker_ok = (not multiprocessing.current_process().daemon and world() is None
+                        and shell.geometry_survives_reload)
         if in_worker_ok and (estimate["base_elements"] > WORKER_ELEMENTS or runtime.deadline() is not None):
             ngmesh = _generate_in_worker(shell, params, restrictions)
         else:
@@ -267,7 +270,14 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
 
 
 def _netgen(shell, params: dict, restrictions: np.ndarray | None):
-    """Netgen's mesh of the shell with its named faces; with local size restrictions if given."""
+    """Netgen's mesh of the shell with its named faces; with local size restrictions if given. A
+    shell given as a finished volume mesh (Shell.prebuilt_mesh) is used as it is."""
+    prebuilt = shell.prebuilt_mesh()
+    if prebuilt is not None:
+        if restrictions is not None:
+            raise MeshingError(f"{shell.kind} geometry {shell} is a given volume mesh: it cannot be remeshed "
+                               "with local sizes (use uniform or bisection refinement)")
+        return prebuilt
     geo = shell.csg()
     if restrictions is None:
         ngmesh = geo.GenerateMesh(**params)
@@ -325,7 +335,9 @@ def _generate_in_worker(shell, params, restrictions=None):
             raise MeshingError(f"Netgen failed: {message}")
         ngmesh = netgen.meshing.Mesh()
         ngmesh.Load(path)
-    ngmesh.SetGeometry(shell.csg())
+    geometry = shell.csg()
+    if geometry is not None:  # a given volume mesh has none
+        ngmesh.SetGeometry(geometry)
     return ngmesh
 
 
@@ -371,11 +383,16 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
     cs = scene.mesh.curvature_safety
     t_generate = t_refine = t_curve = t_check = 0.0
     for attempt in range(MAX_REGENERATIONS + 1):
-        mesh, seconds = generate_mesh(scene, cs, restrictions)
-        t_generate += seconds
-        t0 = time.perf_counter()
-        mesh, layers, refinements = _refine_to_layers(scene, mesh)
-        t_refine += time.perf_counter() - t0
+        if scene.geometry.refinable:
+            mesh, seconds = generate_mesh(scene, cs, restrictions)
+            t_generate += seconds
+            t0 = time.perf_counter()
+            mesh, layers, refinements = _refine_to_layers(scene, mesh)
+            t_refine += time.perf_counter() - t0
+        else:  # no refinement: finer meshes generated instead (their maxh is reported)
+            mesh, layers, maxh_used, seconds = _generate_to_layers(scene, cs, restrictions)
+            refinements = 0
+            t_generate += seconds
         quality = {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
         for order in sorted(set(check_orders) - {scene.order}) + [scene.order]:
             t0 = time.perf_counter()
@@ -393,9 +410,51 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
             break  # a finer base mesh would exceed the element budget: keep this one, and say so
         cs *= CURVATURE_SAFETY_STEP
     generation = {"curvature_safety": cs, "regenerations": attempt}
+    if not scene.geometry.refinable:
+        generation["maxh_um"] = maxh_used
+    t0 = time.perf_counter()
+    deviation = scene.geometry.surface_deviation(mesh, scene.order)
+    t_check += time.perf_counter() - t0
     return MeshResult(mesh=mesh, order=scene.order, layers=layers, refinements=refinements, quality=quality,
-                      generation=generation,
+                      generation=generation, deviation=deviation,
                       timings={"generate": t_generate, "refine": t_refine, "curve": t_curve, "quality": t_check})
+
+
+# a shell Netgen cannot refine is generated again with maxh divided by this until the layers are
+# reached (Netgen's volume mesher keeps edges straight across the thickness down to maxh ~ h/3: on
+# the Table 1 shell the median is 1 layer at maxh = h/2 and 2 at h/3, measured; halving would jump
+# from 1 to 4 layers and 8x the elements)
+LAYER_MAXH_STEP = 1.5
+
+
+def _generate_to_layers(scene: Any, curvature_safety: float, restrictions) -> tuple["Mesh", dict, int, float]:
+    """For a shell Netgen cannot refine (Shell.refinable: its STL geometry places the new points
+    wrongly, measured: a sphere shell's volume 5x after one Refine, and NGSolve's Refine crashes),
+    new meshes with maxh / 1.5, / 1.5^2, ... until ``mesh.min_layers`` elements span the thickness (at
+    most 6 tries), then maxh halved once per ``mesh.refinements`` (a refinement's 8x). Returns (mesh,
+    layers, the maxh it was generated with, seconds)."""
+    faces = scene.geometry.thickness_faces
+    maxh = scene.geometry.mesh_parameters(scene.mesh.maxh, curvature_safety)["maxh"]
+
+    def generate(factor):
+        nonlocal used
+        used = maxh / factor
+        return generate_mesh(scene, curvature_safety, restrictions, maxh=used if factor != 1 else None)
+
+    seconds, steps, used = 0.0, 0, maxh
+    mesh, t = generate(1.0)
+    seconds += t
+    layers = thickness_layers(mesh, faces)
+    while layers["median"] < scene.mesh.min_layers and steps < 6:
+        steps += 1
+        mesh, t = generate(LAYER_MAXH_STEP ** steps)
+        seconds += t
+        layers = thickness_layers(mesh, faces)
+    if scene.mesh.refinements:
+        mesh, t = generate(LAYER_MAXH_STEP ** steps * 2 ** scene.mesh.refinements)
+        seconds += t
+        layers = thickness_layers(mesh, faces)
+    return mesh, layers, used, seconds
 
 
 def _refine_to_layers(scene: Any, mesh: "Mesh") -> tuple["Mesh", dict, int]:
@@ -437,7 +496,9 @@ def _mesh_distributed(scene: Any, comm) -> MeshResult:
         described = None
         ngmesh = netgen.meshing.Mesh.Receive(comm)
     described = comm.bcast(described, root=0)
-    ngmesh.SetGeometry(scene.geometry.csg())  # the parts arrive without it; curving needs it
+    geometry = scene.geometry.csg()
+    if geometry is not None:  # the parts arrive without it; curving needs it
+        ngmesh.SetGeometry(geometry)
     mesh = Mesh(ngmesh)
     t1 = time.perf_counter()
     mesh.Curve(scene.order)

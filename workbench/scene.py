@@ -533,6 +533,10 @@ class Scene:
                              f"{self.kind} geometry {g} has none")
         if "active_strain" in self.needs:
             _check_active_amplitudes(self)
+        if not g.refinable and self.study.kind in ("h", "adaptive", "hp", "all"):
+            raise SceneError(f"study.kind = {self.study.kind!r} refines the mesh, and Netgen cannot refine the "
+                             f"meshes of {self.kind} geometry {g} (its STL geometry misplaces the new points); "
+                             "use study.kind = 'p', or mesh.maxh for finer meshes")
         if "shell_mechanics" in self.stages():
             faces = [f for pair in g.face_pairs.values() for f in pair]
             for key, entries in (("supports", self.shell.supports), ("line_loads", self.shell.line_loads)):
@@ -634,6 +638,8 @@ def _build(cls, section: str, data: Any):
     for key, value in data.items():
         f = names[key]
         default = f.default if f.default is not dataclasses.MISSING else None
+        if f.metadata.get("table") and isinstance(value, Mapping):  # a TOML table: (key, value) pairs
+            value = tuple(sorted((str(k), v) for k, v in value.items()))
         values[key] = _coerce(section, key, value, default)
     return cls(**values)
 
@@ -748,4 +754,16 @@ def load_scene(path: str | Path, overrides=()) -> Scene:
         raise SceneError(f"scene file {str(path)!r} does not exist")
     data = read_toml(path, "scene file")
     data = apply_overrides(data, overrides)
-    return scene_from_dict(data, name=path.stem)
+    return scene_from_dict(resolve_paths(data, path.parent), name=path.stem)
+
+
+def resolve_paths(data: dict, folder: Path) -> dict:
+    """Geometry file paths (a shell's ``path_fields``) relative to ``folder`` made absolute."""
+    kind = data.get("kind")
+    geometry = data.get("geometry")
+    if not isinstance(kind, str) or kind not in SHELLS or not isinstance(geometry, Mapping):
+        return data
+    fields = SHELLS[kind].path_fields
+    resolved = {key: (str((folder / value).resolve()) if key in fields and isinstance(value, str) and value
+                      and not Path(value).is_absolute() else value) for key, value in geometry.items()}
+    return {**data, "geometry": resolved}

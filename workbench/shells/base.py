@@ -71,6 +71,8 @@ class Shell:
     face_pairs: ClassVar[Mapping[str, tuple[str, str]]] = {}
     # one line for `workbench shells` and the README table
     summary: ClassVar[str] = ""
+    # geometry keys holding file paths, resolved against the scene file's folder when it is loaded
+    path_fields: ClassVar[tuple[str, ...]] = ()
 
     # ---- validation and capabilities ---------------------------------------------------------
     def validate(self) -> None:
@@ -132,6 +134,23 @@ class Shell:
         """The Netgen geometry (CSGeometry, or a 2D SplineGeometry) with named faces."""
         raise NotImplementedError
 
+    # a mesh saved by the meshing worker and loaded again can be curved on a fresh csg(): true of
+    # Netgen's CSG; not of its STL geometry (the loaded surface points lack their STL charts: "GetChartNr
+    # not possible", then a crash), whose meshes are therefore generated in process
+    geometry_survives_reload: ClassVar[bool] = True
+
+    @property
+    def refinable(self) -> bool:
+        """Netgen can refine this shell's meshes uniformly and by bisection (its geometry places the
+        new boundary points); where not, the mesher generates finer meshes instead and the h-studies
+        are refused."""
+        return True
+
+    def prebuilt_mesh(self):
+        """A finished Netgen volume mesh with named faces where the shell is given as one (a labelled
+        mesh from another mesher), else None: the mesher generates one from :meth:`csg`."""
+        return None
+
     def mesh_parameters(self, maxh: float, curvature_safety: float) -> dict:
         """Keyword arguments of Netgen's GenerateMesh for the requested sizes (a shell may cap
         them where Netgen is known to fail)."""
@@ -142,6 +161,11 @@ class Shell:
 
     def exact_volume(self) -> float | None:
         return None
+
+    def surface_deviation(self, mesh, order: int) -> dict:
+        """How far the curved mesh lies from a geometry given only approximately (a triangulation),
+        or {} where the geometry is exact (the CSG shells)."""
+        return {}
 
     def size_hint(self) -> tuple[float, float]:
         """(volume, smallest radius of curvature of its faces) in µm^3 and µm, for the element count the
