@@ -46,3 +46,27 @@ def rate(coarse: float, fine: float, ratio: float = 2.0) -> float:
     """Observed order between two uniform refinements that divide h by ``ratio``."""
     import math
     return math.log(coarse / fine) / math.log(ratio)
+
+
+# ---- scheduling on the two xdist workers (`--dist loadgroup` in pyproject.toml) -----------------
+# The browser tests share one JupyterLab and one Chromium per worker (session fixtures): kept on one
+# worker they start them once. The tests of one module-scoped load path (the VFI bean, ~40 s) stay on
+# one worker so that the path is solved once. The long tests go first, so that no worker idles at
+# the end while the other finishes a long one (longest-first scheduling; measured durations).
+GROUPS = {"tests/test_morphogenesis.py": "vfi_bean_path"}
+LONG_FIRST = ("tests/test_notebooks.py", "tests/test_estimators.py", "tests/test_morphogenesis.py",
+              "tests/test_thickness_potential.py", "tests/test_shell_mechanics.py", "tests/test_meshing.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = item.nodeid.split("::", 1)[0]
+        if item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.xdist_group("browser"))
+        elif path in GROUPS and "vfi_bean" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group(GROUPS[path]))
+
+    def rank(item):
+        path = item.nodeid.split("::", 1)[0]
+        return LONG_FIRST.index(path) if path in LONG_FIRST else len(LONG_FIRST)
+    items.sort(key=rank)  # stable: the order within a module is kept

@@ -23,7 +23,8 @@ def sphere_solve(order, level):
     return scene, mr.mesh, sol
 
 
-@pytest.mark.parametrize("order", [1, 2])
+# p = 2 (27 s) runs with -m slow: p = 1 keeps the check in the default suite
+@pytest.mark.parametrize("order", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_estimator_converges_like_the_true_error(order):
     est, err = [], []
     for level in (1, 2):
@@ -132,6 +133,7 @@ def test_hp_loop_raises_orders_on_the_smooth_sphere():
         assert abs(r["volume"] / volume - 1) < 5e-5  # curved at the highest order, never straight
 
 
+@pytest.mark.slow  # 45 s; Vθ's estimator at every order stays in the default suite (test below)
 def test_theta_study_against_the_exact_angle():
     """V_theta = theta on a slit shell of revolution with open poles: the study runner's true error
     falls under h-refinement (rate ~ p = 2) and under adaptive steps."""

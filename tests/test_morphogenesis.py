@@ -172,3 +172,29 @@ def test_invagination_depth_converges_under_refinement():
         scene = load_scene(GEOMETRIES / "vfi_bean.toml", overrides)
         depths.append(run_scene(scene, cache=StageCache(), progress=False).summary()["invagination_depth_um"])
     assert abs(depths[1] - depths[0]) < 0.01 * abs(depths[1])  # two digits: 0.71 µm
+
+
+def test_the_bordered_solve_is_the_whole_matrix_solve(vfi_bean):
+    """Newton's bordered solve (Cholesky of the displacement block, Schur complement of the yolk
+    multiplier) against UMFPACK on the whole matrix, at the converged end state of the VFI path: the
+    same update to the conditioning of the saddle point (~1e-10 relative; 1e-8 allowed), and the
+    multiplier's component too."""
+    import numpy as np
+
+    from workbench.mechanics import BorderedSolver, _multiplier_dofs
+    problem = vfi_bean.morphogenesis.problem
+    free = problem.fes.FreeDofs()
+    problem.form.AssembleLinearization(problem.w.vec)
+    r = problem.w.vec.CreateVector()
+    r.FV().NumPy()[:] = np.random.default_rng(1).normal(size=len(r))
+    for i in range(len(r)):
+        if not free[i]:
+            r[i] = 0.0
+    bordered, whole = r.CreateVector(), r.CreateVector()
+    solver = BorderedSolver(problem.form.mat, free, _multiplier_dofs(problem))
+    assert solver.ok and len(solver.multipliers) == 1  # the yolk volume
+    solver.solve(r, bordered)
+    whole.data = problem.form.mat.Inverse(free, inverse="umfpack") * r
+    assert (bordered - whole).Norm() < 1e-8 * whole.Norm()
+    m = solver.multipliers[0]
+    assert bordered[m] == pytest.approx(whole[m], rel=1e-8)

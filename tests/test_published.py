@@ -224,7 +224,8 @@ def _check_surfaces_row(row, tmp_path):
 
 
 def _surfaces_rows(cheap: bool):
-    return [r for r in published("surfaces")["rows"] if (r["subdivisions"] == 3) == cheap]
+    # the k = 3 curved row in the default suite (4 s), the others under -m slow
+    return [r for r in published("surfaces")["rows"] if (r["subdivisions"] == 3 and r["curved"]) == cheap]
 
 
 @pytest.mark.parametrize("row", _surfaces_rows(True), ids=lambda r: f"k{r['subdivisions']} curved={r['curved']}")

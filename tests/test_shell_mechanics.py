@@ -98,6 +98,7 @@ def test_electric_geometry_of_the_panel_matches_the_exact_one():
     assert parameter_mesh((2, 3), ("a", "b", "c", "d")).ne == 6
 
 
+@pytest.mark.slow  # 30 s; the plate against the 3D solid keeps shell-vs-solid in the default suite
 def test_shell_weight_scene_against_the_3d_solid():
     res = run_scene(load_scene("geometries/shell_weight.toml"), StageCache(), progress=False)
     s = res.summary()["shell"]

@@ -44,7 +44,8 @@ def test_slab_linear_potential_to_rounding(order):
 # (measured: p=1 L2 rates 1.50, 1.64, 1.81 over levels 0..3; p=2 2.60, 2.96; p=3 3.39, 3.89)
 # p = 3 needs levels (1, 2) (45 s; at (0, 1) it is pre-asymptotic: measured L2 3.39, H1 2.34, n0 2.16):
 # under -m slow, with the p = 2 angle pair
-RATE_CASES = [(1, 2, 3), (2, 1, 2), pytest.param(3, 1, 2, marks=pytest.mark.slow)]
+# p = 1 needs levels (2, 3) (32 s): under -m slow too; p = 2 keeps the rate test in the default suite
+RATE_CASES = [pytest.param(1, 2, 3, marks=pytest.mark.slow), (2, 1, 2), pytest.param(3, 1, 2, marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("order, coarse, fine", RATE_CASES)

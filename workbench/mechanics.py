@@ -12,9 +12,13 @@ under
   (u_z = 0), so the caps that close the yolk stay flat and add nothing to the x-flux;
 - optionally zero mean rotation about the AP axis, int (curl u)_z dV = 0 (a multiplier).
 
-The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), the
-Hessian by NGSolve's symbolic differentiation, solved by UMFPACK (indefinite). Load stepping on
-the amplitudes with a predictor from the last two converged states and automatic halving.
+The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), damped
+on the residual norm, the Hessian by NGSolve's symbolic differentiation (Fa^-1 and det Fa cached
+per integration point: they do not depend on u, and the differentiation would otherwise carry them
+through every second-derivative pass). The linear solve is bordered: a symmetric sparse Cholesky
+(LDL^T) factorization of the displacement (and pressure) block and a Schur complement for the few
+global multipliers (yolk volume, rotation), UMFPACK on the whole matrix where that fails. Load
+stepping on the amplitudes with a predictor from the last two converged states and automatic halving.
 ``build_problem(mesh, active, scene, targets) -> Problem``; ``solve_load_path(problem) -> LoadPath``.
 """
 from __future__ import annotations
@@ -55,6 +59,10 @@ DEFAULT_CONTACT_TOLERANCE = 5e-3
 CONTACT_RAMP = 1e-4
 # halvings of a Newton update while the residual norm grows
 MAX_DAMPING = 4
+# the two speed choices of the Newton iteration (module docstring), switchable so that
+# benchmarks/newton.py can measure each against the plain form in one run
+CACHE_ACTIVE_STRAIN = True
+LINEAR_SOLVER = "bordered"   # or "umfpack" on the whole matrix
 
 
 # ---------------------------------------------------------------------------------------------
@@ -262,13 +270,21 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     u = parts[0]
     Fa = active.Fa
     F = Id(3) + Grad(u)
-    Fm = F * Inv(Fa)
+    # Fa^-1 and det Fa are independent of u: cached at each integration point, exactly, instead of
+    # being re-evaluated in every automatic-differentiation pass of the Hessian (measured on the
+    # VFI bean, P2: the bulk linearization 0.45 -> 0.33 s, the matrix identical)
+    from ngsolve.fem import CacheCF
+    cache = CacheCF if CACHE_ACTIVE_STRAIN else (lambda cf: cf)
+    Fm = F * cache(Inv(Fa))
+    det_Fa = cache(Det(Fa))
     if spec.formulation == "mixed":
         W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
     else:
         W = energy_density(Fm, spec.material, lam, mu)
-    form = BilinearForm(fes, symmetric=False)
-    form += Variation((Det(Fa) * W).Compile() * dx)
+    # the Hessian of a Lagrangian is symmetric: half the storage and the assembly, and the
+    # symmetric factorization of the bordered solve
+    form = BilinearForm(fes, symmetric=True)
+    form += Variation((det_Fa * W).Compile() * dx)
 
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
@@ -374,27 +390,113 @@ class NewtonResult:
     reason: str = ""
 
 
+class BorderedSolver:
+    """The Newton matrix [[K, B], [B^T, D]] solved with K (displacement and pressure dofs) factorized
+    by a symmetric sparse Cholesky (LDL^T: K may be indefinite, as in the mixed form) and the k x k
+    Schur complement S = B^T K^-1 B - D of the global multipliers (k = 1 or 2): the multipliers' dense
+    rows stay out of the factorization (UMFPACK's factorization of the whole matrix cost 2.4x the
+    Cholesky of K, measured on the VFI bean: benchmarks/newton.py). ``ok`` is False where K's
+    factorization broke down (non-finite, or a singular S); :func:`newton` then solves the whole
+    matrix by UMFPACK."""
+
+    def __init__(self, mat, free, multiplier_dofs):
+        from ngsolve import BitArray
+        self.mat, self.free = mat, free
+        self.multipliers = [d for d in multiplier_dofs if free[d]]
+        self.inner = BitArray(free)
+        for d in self.multipliers:
+            self.inner[d] = False
+        self.K_inv = mat.Inverse(self.inner, inverse="sparsecholesky")
+        self.columns, self.Z = [], []
+        unit = mat.CreateColVector()
+        for d in self.multipliers:
+            unit[:] = 0.0
+            unit[d] = 1.0
+            col = mat.CreateColVector()
+            col.data = mat * unit  # column d: B's column on the K dofs, D's entries on the multipliers
+            z = mat.CreateColVector()
+            z.data = self.K_inv * col
+            self.columns.append(col)
+            self.Z.append(z)
+        from ngsolve import InnerProduct
+        k = len(self.multipliers)
+        # S_ij = B_i^T K^-1 B_j - D_ij (z_j vanishes off the K dofs, so the inner product is B_i . z_j)
+        self.S = np.array([[InnerProduct(self.columns[i], self.Z[j]) - self.columns[i][self.multipliers[j]]
+                            for j in range(k)] for i in range(k)])
+        self.ok = (all(math.isfinite(z.Norm()) for z in self.Z) and bool(np.isfinite(self.S).all())
+                   and (k == 0 or abs(np.linalg.det(self.S)) > 0))
+
+    def solve(self, r, out) -> None:
+        """out = A^-1 r on the free dofs."""
+        out.data = self.K_inv * r
+        k = len(self.multipliers)
+        if not k:
+            return
+        from ngsolve import InnerProduct
+        # rhs_i = B_i^T x0 - s_i, x0 = K^-1 r_K (the column's multiplier entries meet zeros of x0)
+        rhs = np.array([InnerProduct(self.columns[i], out) - r[self.multipliers[i]] for i in range(k)])
+        y = np.linalg.solve(self.S, rhs)
+        for i in range(k):
+            out.data -= float(y[i]) * self.Z[i]
+        for i in range(k):
+            out[self.multipliers[i]] = float(y[i])
+
+
+def _multiplier_dofs(problem) -> list[int]:
+    """The dofs of the NumberSpace components (volume, rotations) in the compound space."""
+    out = []
+    for name, index in problem.components.items():
+        if name == "pressure":
+            continue
+        out.extend(range(problem.fes.Range(index).start, problem.fes.Range(index).stop))
+    return out
+
+
 def newton(problem, maxit: int, tol: float) -> NewtonResult:
     """Newton on the stationarity of the Lagrangian. Stops when |du . r| < tol (an energy),
-    fails on a non-finite residual or after ``maxit`` iterations."""
+    fails on a non-finite residual or after ``maxit`` iterations. The residual computed to accept
+    a damped step is the next iteration's (one residual per iteration, not two)."""
     from ngsolve import InnerProduct, Projector, TaskManager
     w, form = problem.w, problem.form
     free = problem.fes.FreeDofs()
     proj = Projector(free, True)
+    multipliers = _multiplier_dofs(problem)
     r = w.vec.CreateVector()
     du = w.vec.CreateVector()
     trial = w.vec.CreateVector()
     residuals, energies = [], []
+    r_current = False  # r holds the residual at w already
+    timings = problem.timings.setdefault("newton", {"residual": 0.0, "linearize": 0.0, "factorize": 0.0,
+                                                     "solve": 0.0, "iterations": 0, "fallbacks": 0})
     for it in range(1, maxit + 1):
         with TaskManager():
-            form.Apply(w.vec, r)
-            r.data = proj * r
+            t0 = time.perf_counter()
+            if not r_current:
+                form.Apply(w.vec, r)
+                r.data = proj * r
             rnorm = r.Norm()
+            t1 = time.perf_counter()
             if not math.isfinite(rnorm):
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
             form.AssembleLinearization(w.vec)
-            inverse = form.mat.Inverse(free, inverse="umfpack")
-            du.data = inverse * r
+            t2 = time.perf_counter()
+            bordered = LINEAR_SOLVER == "bordered"
+            solver = BorderedSolver(form.mat, free, multipliers) if bordered else form.mat.Inverse(free, inverse="umfpack")
+            t3 = time.perf_counter()
+            if not bordered:
+                du.data = solver * r
+            elif solver.ok:
+                solver.solve(r, du)
+            if bordered and not (solver.ok and math.isfinite(du.Norm())):
+                timings["fallbacks"] += 1
+                du.data = form.mat.Inverse(free, inverse="umfpack") * r
+            t4 = time.perf_counter()
+        timings["residual"] += t1 - t0
+        timings["linearize"] += t2 - t1
+        timings["factorize"] += t3 - t2
+        timings["solve"] += t4 - t3
+        timings["iterations"] += 1
+        r_current = False
         en = abs(InnerProduct(du, r))
         residuals.append(rnorm)
         energies.append(en)
@@ -411,6 +513,8 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
                 trial.data = proj * trial
             trial_norm = trial.Norm()
             if math.isfinite(trial_norm) and trial_norm < rnorm:
+                r.data = trial  # the residual at the accepted w: the next iteration's
+                r_current = True
                 break
             du.data *= 0.5
             w.vec.data += du

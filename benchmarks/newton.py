@@ -1,0 +1,88 @@
+"""The Newton iteration of the morphogenesis stage, phase by phase (issue #11 item 4; docs/theory.md §7).
+
+The default VFI load path (geometries/vfi_bean.toml: P2, one layer, 6 steps, contact and the yolk
+volume) run three ways in one process, alternating:
+- ``umfpack``: the Hessian's Fa^-1 and det Fa re-evaluated inside the automatic differentiation,
+  UMFPACK on the whole matrix with the yolk multiplier (the stage as it was);
+- ``cached``: Fa^-1, det Fa cached per integration point (ngsolve.fem.CacheCF), still UMFPACK;
+- ``bordered``: cached, and the bordered solve (sparse Cholesky of the displacement block, a Schur
+  complement for the multiplier), the default.
+For each: the depth (the three must agree to round-off), Newton iterations, the seconds per
+iteration in residual, linearization, factorization and solve, and the load path's wall time.
+Prints the table, writes benchmarks/results/newton.json.
+
+    python benchmarks/newton.py [--repeat N]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SCENE = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
+VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack"},
+            "cached": {"cache": True, "solver": "umfpack"},
+            "bordered": {"cache": True, "solver": "bordered"}}
+
+
+def run(variant: str, upstream) -> dict:
+    from workbench import mechanics
+    from workbench.morphogenesis import invagination_depth
+
+    options = VARIANTS[variant]
+    mechanics.CACHE_ACTIVE_STRAIN = options["cache"]
+    mechanics.LINEAR_SOLVER = options["solver"]
+    try:
+        scene, res = upstream
+        targets = {"alpha_ac": scene.amplitude("alpha_ac")}
+        problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=targets, normal=res.frames.normal)
+        t0 = time.perf_counter()
+        path = mechanics.solve_load_path(problem, progress=False)
+        wall = time.perf_counter() - t0
+    finally:
+        mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER = True, "bordered"
+    n = problem.timings["newton"]
+    its = n["iterations"]
+    return {"variant": variant, "ndof": problem.fes.ndof, "iterations": its, "load_path_s": wall,
+            "depth_um": invagination_depth(problem, scene)["invagination_depth_um"],
+            "per_iteration_s": {k: n[k] / its for k in ("residual", "linearize", "factorize", "solve")},
+            "seconds_per_iteration": wall / its, "fallbacks": n["fallbacks"], "steps": len(path.steps) - 1}
+
+
+def main() -> None:
+    from workbench.pipeline import StageCache, run_scene
+    from workbench.scene import load_scene
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=1, help="alternating rounds (the best of each is kept)")
+    args = parser.parse_args()
+    scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'])
+    res = run_scene(scene, StageCache(), progress=False)
+    best: dict = {}
+    for _ in range(args.repeat):
+        for variant in VARIANTS:
+            row = run(variant, (scene, res))
+            if variant not in best or row["load_path_s"] < best[variant]["load_path_s"]:
+                best[variant] = row
+            print(f"{variant}: {row['load_path_s']:.1f} s", flush=True)
+    rows = list(best.values())
+    base = best["umfpack"]
+    print(f"{'variant':>9} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} {'linearize':>10} "
+          f"{'factorize':>10} {'solve':>7} {'s/it':>6} {'path s':>7} {'speed-up':>8}")
+    for r in rows:
+        p = r["per_iteration_s"]
+        print(f"{r['variant']:>9} {r['ndof']:>6} {r['iterations']:>4} {r['depth_um']:>10.6f} {p['residual']:>9.3f} "
+              f"{p['linearize']:>10.3f} {p['factorize']:>10.3f} {p['solve']:>7.3f} {r['seconds_per_iteration']:>6.3f} "
+              f"{r['load_path_s']:>7.1f} {base['load_path_s'] / r['load_path_s']:>8.2f}")
+    RESULTS.mkdir(exist_ok=True)
+    out = {"benchmark": "newton", "machine": platform.node(), "scene": "vfi_bean", "rows": rows,
+           "speed_up_load_path": base["load_path_s"] / best["bordered"]["load_path_s"],
+           "goal_seconds_per_iteration": 0.15}
+    (RESULTS / "newton.json").write_text(json.dumps(out, indent=1))
+    print(f"wrote {RESULTS / 'newton.json'}")
+
+
+if __name__ == "__main__":
+    main()
