@@ -39,13 +39,9 @@ NEEDS = ["thickness_potential", "frames", "middle_surface"]
 
 def exact_errors(mesh, midsurface, middle_distance) -> dict:
     """The boundary's distance from the exact ellipsoids; drift and n0 angle of the middle surface."""
-    from ngsolve import BND, CF, ET, IntegrationRule, x, y, z
-
+    from workbench.sampling import boundary_rule_points
     from workbench.shells.ellipsoid import ellipsoid_distance
-    ir = IntegrationRule(ET.TRIG, ORDER + 1)
-    xyz = np.asarray(CF((x, y, z))(mesh.MapToAllElements(ir, BND)), dtype=float).reshape(-1, 3)
-    names = mesh.GetBoundaries()
-    per = np.repeat([names[el.index] for el in mesh.Elements(BND)], len(ir))
+    xyz, per = boundary_rule_points(mesh, ORDER + 1)
     worst = 0.0
     for face, d in (("outer", H / 2), ("inner", -H / 2)):
         dist, _ = ellipsoid_distance(xyz[per == face], (B + d, B + d, A + d))

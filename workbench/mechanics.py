@@ -401,7 +401,6 @@ class BorderedSolver:
 
     def __init__(self, mat, free, multiplier_dofs):
         from ngsolve import BitArray
-        self.mat, self.free = mat, free
         self.multipliers = [d for d in multiplier_dofs if free[d]]
         self.inner = BitArray(free)
         for d in self.multipliers:

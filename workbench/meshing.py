@@ -427,7 +427,7 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
 LAYER_MAXH_STEP = 1.5
 
 
-def _generate_to_layers(scene: Any, curvature_safety: float, restrictions) -> tuple["Mesh", dict, int, float]:
+def _generate_to_layers(scene: Any, curvature_safety: float, restrictions) -> tuple["Mesh", dict, float, float]:
     """For a shell Netgen cannot refine (Shell.refinable: its STL geometry places the new points
     wrongly, measured: a sphere shell's volume 5x after one Refine, and NGSolve's Refine crashes),
     new meshes with maxh / 1.5, / 1.5^2, ... until ``mesh.min_layers`` elements span the thickness (at
@@ -435,26 +435,24 @@ def _generate_to_layers(scene: Any, curvature_safety: float, restrictions) -> tu
     layers, the maxh it was generated with, seconds)."""
     faces = scene.geometry.thickness_faces
     maxh = scene.geometry.mesh_parameters(scene.mesh.maxh, curvature_safety)["maxh"]
+    seconds = 0.0
 
-    def generate(factor):
-        nonlocal used
-        used = maxh / factor
-        return generate_mesh(scene, curvature_safety, restrictions, maxh=used if factor != 1 else None)
+    def generate(factor):  # -> (mesh, layers), the time added to seconds
+        nonlocal seconds
+        mesh, t = generate_mesh(scene, curvature_safety, restrictions, maxh=maxh / factor if factor != 1 else None)
+        seconds += t
+        return mesh, thickness_layers(mesh, faces)
 
-    seconds, steps, used = 0.0, 0, maxh
-    mesh, t = generate(1.0)
-    seconds += t
-    layers = thickness_layers(mesh, faces)
+    steps, factor = 0, 1.0
+    mesh, layers = generate(factor)
     while layers["median"] < scene.mesh.min_layers and steps < 6:
         steps += 1
-        mesh, t = generate(LAYER_MAXH_STEP ** steps)
-        seconds += t
-        layers = thickness_layers(mesh, faces)
+        factor = LAYER_MAXH_STEP ** steps
+        mesh, layers = generate(factor)
     if scene.mesh.refinements:
-        mesh, t = generate(LAYER_MAXH_STEP ** steps * 2 ** scene.mesh.refinements)
-        seconds += t
-        layers = thickness_layers(mesh, faces)
-    return mesh, layers, used, seconds
+        factor *= 2 ** scene.mesh.refinements
+        mesh, layers = generate(factor)
+    return mesh, layers, maxh / factor, seconds
 
 
 def _refine_to_layers(scene: Any, mesh: "Mesh") -> tuple["Mesh", dict, int]:

@@ -136,3 +136,14 @@ def evaluate_at(mesh, cf, points):
     if found.any():
         values[found] = np.asarray(cf(located[found]), dtype=float).reshape(-1, dim)
     return values
+
+
+def boundary_rule_points(mesh, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points (n, 3) of a degree-``order`` rule on every curved boundary triangle, element by
+    element, and the face name of each point."""
+    from ngsolve import BND, CF, ET, IntegrationRule, x, y, z
+    rule = IntegrationRule(ET.TRIG, order)
+    xyz = np.asarray(CF((x, y, z))(mesh.MapToAllElements(rule, BND)), dtype=float).reshape(-1, 3)
+    names = mesh.GetBoundaries()
+    faces = np.repeat([names[el.index] for el in mesh.Elements(BND)], len(rule))
+    return xyz, faces

@@ -108,18 +108,7 @@ def read_surface(path: str | Path, scale: float = 1.0, role: str = "surface") ->
     and check it (:func:`check_closed`). ``role`` names it in messages (geometry.outer, ...)."""
     path = Path(path)
     where = f"geometry.{role} = {str(path)!r}"
-    if not path.is_file():
-        raise GeometryError(f"{where}: no such file")
-    try:
-        import warnings
-
-        import meshio
-        with warnings.catch_warnings():  # meshio's STL sniffing overflows on ASCII files (harmless)
-            warnings.simplefilter("ignore", RuntimeWarning)
-            data = meshio.read(str(path))
-    except (Exception, SystemExit) as exc:  # meshio raises ReadError, ValueError, ...; its PLY reader exits
-        raise GeometryError(f"{where}: cannot be read as a surface mesh ({type(exc).__name__}: {exc}); "
-                            "STL, OBJ, PLY, VTK and VTU are supported") from None
+    data = read_mesh_file(path, where, "a surface mesh", "STL, OBJ, PLY, VTK and VTU")
     blocks = []
     for block in data.cells:
         if block.type == "triangle":
@@ -136,6 +125,37 @@ def read_surface(path: str | Path, scale: float = 1.0, role: str = "surface") ->
     triangles = np.concatenate(blocks)
     surface = merge_points(TriSurface(points=points, triangles=triangles, path=str(path)))
     return check_closed(surface, role)
+
+
+def read_mesh_file(path: Path, where: str, what: str, formats: str):
+    """meshio's reading of ``path``, quiet (its STL sniffing overflows on ASCII files, harmlessly; its
+    PLY reader prints and exits on a bad file); a missing or unreadable file is a GeometryError
+    starting with ``where``."""
+    if not path.is_file():
+        raise GeometryError(f"{where}: no such file")
+    try:
+        import contextlib
+        import io
+        import warnings
+
+        import meshio
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return meshio.read(str(path))
+    except (Exception, SystemExit) as exc:  # meshio raises ReadError, ValueError, ...; its PLY reader exits
+        raise GeometryError(f"{where}: cannot be read as {what} ({type(exc).__name__}: {exc}); {formats} "
+                            "are supported") from None
+
+
+def check_scale(size: float, where: str, noun: str) -> None:
+    """A shell 40x an embryo (or 1/40) is in other units: refuse it, saying which scale fixes it
+    (``size``: the bounding-box diagonal in µm)."""
+    if size > UNIT_FACTOR * EMBRYO_SCALE_UM or size < EMBRYO_SCALE_UM / UNIT_FACTOR:
+        factor = 10.0 ** (3 * round(math.log10(EMBRYO_SCALE_UM / size) / 3)) if size > 0 else 1.0
+        raise GeometryError(
+            f"{where}: the {noun} is {size:.4g} µm across (bounding-box diagonal), {size / EMBRYO_SCALE_UM:.3g}x "
+            f"an embryo (~{EMBRYO_SCALE_UM:g} µm); lengths are in µm. If the file is in other units, set "
+            f"geometry.scale (e.g. scale = {factor:g})")
 
 
 def merge_points(surface: TriSurface, tolerance: float = 1e-9) -> TriSurface:
@@ -164,13 +184,7 @@ def check_closed(surface: TriSurface, role: str = "surface") -> TriSurface:
     size = surface.extent
     if not size > 0:
         raise GeometryError(f"{where}: all its points coincide")
-    # a shell 40x an embryo (or 1/40) is in other units: say which scale fixes it
-    if size > UNIT_FACTOR * EMBRYO_SCALE_UM or size < EMBRYO_SCALE_UM / UNIT_FACTOR:
-        factor = 10.0 ** (3 * round(math.log10(EMBRYO_SCALE_UM / size) / 3))
-        raise GeometryError(
-            f"{where}: the surface is {size:.4g} µm across (bounding-box diagonal), {size / EMBRYO_SCALE_UM:.3g}x "
-            f"an embryo (~{EMBRYO_SCALE_UM:g} µm); lengths are in µm. If the file is in other units, set "
-            f"geometry.scale (e.g. scale = {factor:g})")
+    check_scale(size, where, "surface")
     repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 2] == t[:, 0])
     areas = surface.areas
     # a sliver whose area is 1e-10 of a median triangle's has no usable normal (Netgen's STL charts)
@@ -194,14 +208,14 @@ def check_closed(surface: TriSurface, role: str = "surface") -> TriSurface:
         e = undirected[np.argmax(counts > 2)]
         raise GeometryError(f"{where}: not manifold: {int((counts > 2).sum())} edges shared by more than two "
                             f"triangles, e.g. the edge {_fmt(p[e[0]])}-{_fmt(p[e[1]])}")
-    pieces = _components(t, inverse, len(undirected))
+    pieces = _components(t, inverse)
     if pieces.max() > 0:
         raise GeometryError(f"{where}: has {pieces.max() + 1} separate pieces; give each closed surface in its "
                             "own file (geometry.outer, geometry.inner)")
     notes = list(surface.notes)
     same_way = _same_direction_pairs(directed, inverse)
     if same_way:
-        t = _orient_consistently(t, inverse, len(undirected))
+        t = _orient_consistently(t, inverse)
         notes.append(f"{surface.name}: {same_way} edges were traversed the same way by both their triangles; "
                      "the triangles were reoriented consistently")
     surface = replace(surface, triangles=t, notes=tuple(notes))
@@ -222,7 +236,7 @@ def _count_loops(edges: np.ndarray) -> int:
     return int(connected_components(graph, directed=False)[0])
 
 
-def _triangle_adjacency(inverse: np.ndarray, n_edges: int) -> np.ndarray:
+def _triangle_adjacency(inverse: np.ndarray) -> np.ndarray:
     """Pairs of triangles sharing an edge (each interior edge once)."""
     m = len(inverse) // 3
     tri = np.tile(np.arange(m), 3)
@@ -232,11 +246,11 @@ def _triangle_adjacency(inverse: np.ndarray, n_edges: int) -> np.ndarray:
     return np.stack([t[:-1][same], t[1:][same]], axis=1)
 
 
-def _components(triangles: np.ndarray, inverse: np.ndarray, n_edges: int) -> np.ndarray:
+def _components(triangles: np.ndarray, inverse: np.ndarray) -> np.ndarray:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     m = len(triangles)
-    pairs = _triangle_adjacency(inverse, n_edges)
+    pairs = _triangle_adjacency(inverse)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
     return connected_components(graph, directed=False)[1]
 
@@ -248,12 +262,12 @@ def _same_direction_pairs(directed: np.ndarray, inverse: np.ndarray) -> int:
     return int((ups != 1).sum())
 
 
-def _orient_consistently(triangles: np.ndarray, inverse: np.ndarray, n_edges: int) -> np.ndarray:
+def _orient_consistently(triangles: np.ndarray, inverse: np.ndarray) -> np.ndarray:
     """Breadth-first from triangle 0: a neighbour that traverses the shared edge the same way is flipped."""
     from collections import deque
     m = len(triangles)
     t = triangles.copy()
-    pairs = _triangle_adjacency(inverse, n_edges)
+    pairs = _triangle_adjacency(inverse)
     neighbours = [[] for _ in range(m)]
     for a, b in pairs:
         neighbours[a].append(b)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import GeometryError
-from .trisurface import EMBRYO_SCALE_UM, UNIT_FACTOR, TriSurface, _fmt
+from .trisurface import TriSurface, _fmt, check_scale, read_mesh_file
 
 __all__ = ["LabelledMesh", "read_volume_mesh", "MARKER_KEYS"]
 
@@ -68,18 +68,7 @@ def read_volume_mesh(path: str | Path, faces: dict[str, int], scale: float = 1.0
     off the boundary, no flat tetrahedron, an embryo's scale; inverted tetrahedra are turned (and said)."""
     path = Path(path)
     where = f"geometry.{role} = {str(path)!r}"
-    if not path.is_file():
-        raise GeometryError(f"{where}: no such file")
-    try:
-        import contextlib
-        import io
-
-        import meshio
-        with contextlib.redirect_stdout(io.StringIO()):
-            data = meshio.read(str(path))
-    except (Exception, SystemExit) as exc:
-        raise GeometryError(f"{where}: cannot be read as a volume mesh ({type(exc).__name__}: {exc}); gmsh .msh, "
-                            "VTU, XDMF and MEDIT .mesh are supported") from None
+    data = read_mesh_file(path, where, "a volume mesh", "gmsh .msh, VTU, XDMF and MEDIT .mesh")
     tets = [np.asarray(b.data, dtype=np.int64) for b in data.cells if b.type == "tetra"]
     if not tets:
         raise GeometryError(f"{where}: holds no tetrahedra (cells: {', '.join(b.type for b in data.cells) or 'none'}); "
@@ -101,12 +90,7 @@ def read_volume_mesh(path: str | Path, faces: dict[str, int], scale: float = 1.0
         raise GeometryError(f"{where}: no boundary triangles carry markers ({key}); mark the outer and inner faces")
     points = np.asarray(data.points, dtype=float)[:, :3] * scale
     tets, triangles, markers = np.concatenate(tets), np.concatenate(triangles), np.concatenate(markers)
-    size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    if size > UNIT_FACTOR * EMBRYO_SCALE_UM or size < EMBRYO_SCALE_UM / UNIT_FACTOR:
-        factor = 10.0 ** (3 * round(np.log10(EMBRYO_SCALE_UM / size) / 3)) if size > 0 else 1.0
-        raise GeometryError(f"{where}: the mesh is {size:.4g} µm across, {size / EMBRYO_SCALE_UM:.3g}x an embryo "
-                            f"(~{EMBRYO_SCALE_UM:g} µm); lengths are in µm. If the file is in other units, set "
-                            f"geometry.scale (e.g. scale = {factor:g})")
+    check_scale(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), where, "mesh")
     found = {int(m): int(c) for m, c in zip(*np.unique(markers, return_counts=True))}
     missing = {name: m for name, m in faces.items() if m not in found}
     if missing:

@@ -12,7 +12,24 @@ import numpy as np
 
 from .base import Shell, check_positive, check_thickness
 
-__all__ = ["CylinderShell"]
+__all__ = ["CylinderShell", "radial_thickness_potential", "cylinder_distance"]
+
+
+def radial_thickness_potential(ri: float, re: float, h: float):
+    """V3 = -h/2 + h ln(r/Ri) / ln(Re/Ri) about the z axis and its gradient: exact wherever the
+    other faces are natural for it (the open cylinder's ends, the panel's radial and end planes)."""
+    from ngsolve import CF, log, sqrt, x, y
+    k = h / math.log(re / ri)
+    r = sqrt(x * x + y * y)
+    return -h / 2 + k * log(r / ri), k * CF((x, y, 0)) / (r * r)
+
+
+def cylinder_distance(R: float):
+    """points (n, 3) -> (signed distance from the cylinder r = R about z, unit normal e_r)."""
+    def distance(p):
+        rho = np.hypot(p[:, 0], p[:, 1])
+        return rho - R, np.stack([p[:, 0] / rho, p[:, 1] / rho, np.zeros(len(p))], axis=1)
+    return distance
 
 
 @dataclass(frozen=True)
@@ -53,21 +70,14 @@ class CylinderShell(Shell):
         return self.exact_volume(), self.radii[0]
 
     def exact_thickness_potential(self):
-        from ngsolve import CF, log, sqrt, x, y
-        ri, re = self.radii
-        k = self.h / math.log(re / ri)
-        r = sqrt(x * x + y * y)
-        return -self.h / 2 + k * log(r / ri), k * CF((x, y, 0)) / (r * r)
+        return radial_thickness_potential(*self.radii, self.h)
 
     def exact_capacitance(self) -> float:
         ri, re = self.radii
         return 2 * math.pi * self.L / math.log(re / ri)
 
     def middle_surface(self):
-        def cylinder(p):
-            rho = np.hypot(p[:, 0], p[:, 1])
-            return rho - self.R, np.stack([p[:, 0] / rho, p[:, 1] / rho, np.zeros(len(p))], axis=1)
-        return cylinder, "true"
+        return cylinder_distance(self.R), "true"
 
     def exact_mean_drift_over_h(self) -> float:
         ri, re = self.radii

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import GeometryError
 from .base import Shell, check_positive, check_thickness
+from .cylinder import cylinder_distance, radial_thickness_potential
 
 __all__ = ["CylinderPanel"]
 
@@ -75,21 +76,14 @@ class CylinderPanel(Shell):
         return self.exact_volume(), self.radii[0]
 
     def exact_thickness_potential(self):
-        from ngsolve import CF, log, sqrt, x, y
-        ri, re = self.radii
-        k = self.h / math.log(re / ri)
-        r = sqrt(x * x + y * y)
-        return -self.h / 2 + k * log(r / ri), k * CF((x, y, 0)) / (r * r)
+        return radial_thickness_potential(*self.radii, self.h)
 
     def exact_capacitance(self) -> float:
         ri, re = self.radii
         return 2 * self.phi0 * self.L / math.log(re / ri)
 
     def middle_surface(self):
-        def cylinder(p):
-            rho = np.hypot(p[:, 0], p[:, 1])
-            return rho - self.R, np.stack([p[:, 0] / rho, p[:, 1] / rho, np.zeros(len(p))], axis=1)
-        return cylinder, "true"
+        return cylinder_distance(self.R), "true"
 
     def parametric_surface(self):
         """(xi1, xi2) in [-1, 1]^2 -> (X, n): the middle surface r = R at phi = half_angle xi1,

@@ -179,9 +179,7 @@ class SurfacesShell(Shell):
             notes = outer.notes + inner.notes
         _check_nested(outer, inner, offset=bool(self.surface))
         d_outer, d_inner = ts.SurfaceDistance(outer), ts.SurfaceDistance(inner)
-        local = d_outer.closest(inner.points)[0]
-        thickness = {"min_um": float(local.min()), "median_um": float(np.median(local)),
-                     "max_um": float(local.max())}
+        local, thickness = _thickness(d_outer, inner)
         if thickness["min_um"] < TOUCH_FRACTION * thickness["median_um"]:
             i = int(np.argmin(local))
             raise GeometryError(f"geometry.inner = {inner.name} touches geometry.outer = {outer.name} near "
@@ -209,8 +207,7 @@ class SurfacesShell(Shell):
         # out of its cavity (towards the outer surface), as on the surface route
         outer, inner = labelled.face("outer"), labelled.face("inner").flipped()
         d_outer, d_inner = ts.SurfaceDistance(outer), ts.SurfaceDistance(inner)
-        local = d_outer.closest(inner.points)[0]
-        thickness = {"min_um": float(local.min()), "median_um": float(np.median(local)), "max_um": float(local.max())}
+        _, thickness = _thickness(d_outer, inner)
         pole_z = None
         present = set(labelled.names.tolist())
         if {"pole-", "pole+"} <= present:
@@ -303,15 +300,13 @@ class SurfacesShell(Shell):
         """How far the curved mesh lies from the given surfaces: the distance of points on the curved
         outer and inner faces (a degree-(order + 1) rule on each boundary triangle) from the input
         triangulation, and the volume against the triangulation's."""
-        from ngsolve import BND, CF, ET, IntegrationRule, Integrate, x, y, z
+        from ngsolve import CF, Integrate
+
+        from ..sampling import boundary_rule_points
         prep = self.prepared()
         if prep.labelled is not None:
             return {}  # the given mesh is the geometry
-        ir = IntegrationRule(ET.TRIG, order + 1)
-        xyz = np.asarray(CF((x, y, z))(mesh.MapToAllElements(ir, BND)), dtype=float).reshape(-1, 3)
-        names = mesh.GetBoundaries()
-        faces = np.array([names[el.index] for el in mesh.Elements(BND)])
-        per = np.repeat(faces, len(ir))
+        xyz, per = boundary_rule_points(mesh, order + 1)
         dist = np.zeros(len(xyz))
         for label, index in (("outer", prep.distances[0]), ("inner", prep.distances[1])):
             mine = per == label
@@ -366,6 +361,13 @@ class SurfacesShell(Shell):
         n = prep.outer.normals[k]
         n = n / np.linalg.norm(n)
         return origin + t * direction - inset * n, n
+
+
+def _thickness(outer_distance: ts.SurfaceDistance, inner: ts.TriSurface) -> tuple[np.ndarray, dict]:
+    """The local thickness at each inner vertex (its distance from the outer triangles) and its
+    min / median / max in µm."""
+    local = outer_distance.closest(inner.points)[0]
+    return local, {"min_um": float(local.min()), "median_um": float(np.median(local)), "max_um": float(local.max())}
 
 
 def _ray_hits(origin, direction, a, b, c):
