@@ -126,6 +126,8 @@ CASES = [
     (run("vfi_bean.toml", "mechanics.penalty=inf"), 2, "mechanics.penalty = inf"),
     (run("vfi_bean.toml", "mechanics.penalty=-1"), 2, "mechanics.penalty = -1"),
     (run("vfi_bean.toml", "mechanics.steps=0"), 2, "mechanics.steps = 0"),
+    (run("vfi_bean.toml", "mechanics.yolk_bulk_modulus=-5"), 2, "mechanics.yolk_bulk_modulus = -5"),
+    (run("vfi_bean.toml", "amplitudes.alpha_ab=-1"), 2, "amplitudes.alpha_ab = -1"),
     (run("vfi_bean.toml", "mechanics.order=7"), 2, "mechanics.order = 7"),
     (run("vfi_bean.toml", "active.kind=gastrulation"), 2, "active.kind = 'gastrulation'"),
     (run("vfi_bean.toml", "active.cell_contrast=1.5"), 2, "active.cell_contrast = 1.5"),

@@ -244,3 +244,41 @@ def test_surfaces_benchmark_reference():
     ref = published("surfaces")["reference_csg"]
     thickness_ref = published("thickness")["reference"]["capacitance"]
     assert abs(ref["capacitance"] / thickness_ref - 1) == pytest.approx(2.29e-7, rel=0.01)
+
+
+# ---------------------------------------------------------------------------------------------
+# morphogenesis: benchmarks/results/furrow.json (what limits the ventral furrow)
+
+def _furrow_curve(label):
+    return next(c for c in published("furrow")["curves"] if c["curve"] == label)
+
+
+def test_readme_furrow_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.4's furrow numbers, read back from furrow.json: the paper's
+    model (contact + hard yolk) stable and shallow, K = 10 Pa folded past 1 h, K = 100 Pa shallow,
+    contact alone stopped at a limit point."""
+    hard = _furrow_curve("svk contact+yolk")
+    best = max(hard["rows"], key=lambda r: r["depth_um"])
+    assert round(best["depth_um"], 1) == 2.2 and round(best["apical_shortening_percent"]) == 52
+    assert min(r["lowest_h2_over_E"] for r in hard["rows"]) > 5e-3  # no instability to pass
+    soft = _furrow_curve("svk contact+yolk K=10 Pa")
+    assert soft["stopped"] == "completed" and round(soft["rows"][-1]["depth_over_h"], 2) == 1.29
+    assert all(r["lowest_h2_over_E"] > 0 for r in soft["rows"])
+    assert round(_furrow_curve("svk contact+yolk K=100 Pa")["max_depth_over_h"], 2) == 0.34
+    contact = _furrow_curve("svk contact")
+    assert contact["stopped"].startswith("limit point")
+    assert round(contact["max_depth_over_h"], 1) == 1.8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", [c["curve"] for c in published("furrow")["curves"]])
+def test_furrow_benchmark_curve(label):
+    """A curve of benchmarks/furrow.py recomputed: the same path (deterministic mesh, same steps) to
+    the Newton tolerance; depths compared to 1e-5 as in the convergence rows above."""
+    bench = benchmark("furrow")
+    row = _furrow_curve(label)
+    group = next(g for g, curves in bench.CURVES.items() if any(c[0] == label for c in curves))
+    label_, overrides, contact, volume = next(c for c in bench.CURVES[group] if c[0] == label)
+    new = bench.run_curve(label_, overrides, contact, volume, StageCache())
+    assert [r["load"] for r in new["rows"]] == pytest.approx([r["load"] for r in row["rows"]], rel=1e-12)
+    assert [r["depth_um"] for r in new["rows"]] == pytest.approx([r["depth_um"] for r in row["rows"]], rel=1e-5, abs=1e-6)

@@ -60,6 +60,7 @@ MUTATIONS = {
     "amplitudes.alpha_el": _amplitude("alpha_el", 0.07),
     "amplitudes.alpha_ben": _amplitude("alpha_ben", 0.01),
     "amplitudes.alpha_ac": _amplitude("alpha_ac", -0.02),
+    "amplitudes.alpha_ab": _amplitude("alpha_ab", 0.1),
     "amplitudes.alpha_theta": _amplitude("alpha_theta", -0.05),
     "amplitudes.alpha_z": _amplitude("alpha_z", 0.2),
 }
@@ -157,11 +158,11 @@ def test_a_restored_state_carries_its_own_amplitudes():
     first = run_scene(scene, cache, progress=False)
     second = run_scene(MUTATIONS["amplitudes.alpha_ac"](scene), cache, progress=False)
     assert second.active is first.active  # the active strain is cached and shared
-    assert first.summary()["active"]["targets"] == {"alpha_ac": -0.03}
-    assert second.summary()["active"]["targets"] == {"alpha_ac": -0.02}
+    assert first.summary()["active"]["targets"] == {"alpha_ac": -0.03, "alpha_ab": 0.0}
+    assert second.summary()["active"]["targets"] == {"alpha_ac": -0.02, "alpha_ab": 0.0}
     m1 = first.morphogenesis
     m1.problem.restore(m1.states[-1])
-    assert first.active.amplitudes() == {"alpha_ac": pytest.approx(-0.03)}
+    assert first.active.amplitudes() == {"alpha_ac": pytest.approx(-0.03), "alpha_ab": 0.0}
     d1, d2 = (r.summary()["invagination_depth_um"] for r in (first, second))
     assert d1 > d2 > 0  # a stronger constriction folds deeper
     with pytest.raises(ValueError):

@@ -21,6 +21,10 @@ Forms
   the region (the paper's (1 + alpha) V scales about V = 0; only D enters Fa, and D differs from
   the paper's by the chi-derivative terms alone, which vanish inside the region).
 
+Apico-basal elongation (VFI, both forms, optional): + chi alpha_ab n0(x)n0, the cells of the region
+lengthened by 1 + alpha_ab along the thickness direction n0 (the paper's other driver of the
+furrow, Sect. 5.1; alpha_ab = 0 by default).
+
 Indicator chi = B(phi; w/2, e_phi) B(z - z_c; L/2, e_z) with B(s; c, e) = sigmoid((c - |s|)/e): a
 regularized level set of the region (value 1/2 on its edge, 1 inside, 0 outside). phi is the angle
 from the ventral midline: V_theta - pi in the full form (the slit is the dorsal half-plane theta = 0),
@@ -94,8 +98,9 @@ class ActiveStrain:
             p.Set(float(values.get(name, 0.0)))
 
     def set_load(self, load: float, targets: Mapping[str, float]) -> None:
-        """Amplitudes = load * ``targets`` (one load step or slider position)."""
-        self.set_amplitudes({name: load * targets[name] for name in self.parameters})
+        """Amplitudes = load * ``targets`` (one load step or slider position; an amplitude without
+        a target stays 0)."""
+        self.set_amplitudes({name: load * targets.get(name, 0.0) for name in self.parameters})
 
     def amplitudes(self) -> dict:
         return {name: p.Get() for name, p in self.parameters.items()}
@@ -158,6 +163,8 @@ def active_strain(scene: Any, *, thickness_potential: "ThicknessPotential", fram
             row1 = at * (chi + chi_1 * s1) * g_up[0] + at * chi_2 * s1 * g_up[1]
             row2 = az * chi_1 * s2 * g_up[0] + az * (chi + chi_2 * s2) * g_up[1]
             Fa = Id(3) + outer(g_lo[0], row1) + outer(g_lo[1], row2)
+    if a.kind == "vfi":
+        Fa = Fa + chi * params["alpha_ab"] * outer(frames.normal, frames.normal)
     region = {"width_deg": width_deg, "length_um": length, "center_z_um": a.center_z,
               "angle_source": "V_theta" if a.form == "full" else "atan2(y, -x)"}
     return ActiveStrain(Fa=Fa.Compile(), indicator=CF(chi).Compile(), parameters=params, kind=a.kind, form=a.form, region=region,

@@ -10,7 +10,13 @@ under
   (Nanson's formula; only the surface gradient enters), with a multiplier lambda: the yolk
   pressure is -lambda. On shells opened at the poles the polar faces slide in their planes
   (u_z = 0), so the caps that close the yolk stay flat and add nothing to the x-flux;
-- optionally zero mean rotation about the AP axis, int (curl u)_z dV = 0 (a multiplier).
+  With ``mechanics.yolk_bulk_modulus = K > 0`` the yolk is compressible instead: the term
+  -V0 lambda^2 / (2 K) makes the stationarity in lambda read lambda = K (V - V0)/V0, so the yolk
+  pressure is -K dV/V0 and K -> infinity gives the hard constraint back;
+- optionally zero mean rotation about the AP axis, int (curl u)_z dV = 0 (a multiplier; by default
+  on shells of revolution and mirror-symmetric ones, the bean, which spin almost freely); without
+  contact nothing else holds the body, so its free rigid modes (the six, less those the polar
+  planes fix) get multipliers: int u dV = 0 and int curl u dV = 0, and every output is a deformation.
 
 The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), damped
 on the residual norm, the Hessian by NGSolve's symbolic differentiation (Fa^-1 and det Fa cached
@@ -44,7 +50,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["Problem", "State", "LoadPath", "NewtonResult", "build_problem", "solve_load_path", "newton",
            "load_state", "measure", "energy_density", "mixed_energy_density", "stress_pk1", "membrane_gap",
-           "contact_energy", "contact_measures", "enclosed_volume", "min_det", "elastic_energy"]
+           "contact_energy", "contact_measures", "enclosed_volume", "min_det", "elastic_energy",
+           "mean_displacement"]
 
 # extra quadrature order of the volume functional on the curved inner surface (measured on the bean,
 # P2: the default rule and a +6 rule differ by 2e-7 in V; +2 brings it to the level of the geometry)
@@ -195,6 +202,7 @@ class Problem:
     rotations: tuple = ()
     poles: tuple = ()
     normal: "CoefficientFunction | None" = None  # n0 of the frames, for the tangential flow field
+    yolk_compliance: "Any" = None  # the Parameter 1/K of a compressible yolk (0: hard)
     timings: dict = field(default_factory=dict)
 
     @property
@@ -212,6 +220,12 @@ class Problem:
     def set_load(self, load: float) -> None:
         self.active.set_load(load, self.targets)
 
+    def set_yolk_bulk_modulus(self, modulus: float) -> None:
+        """K of the compressible yolk in Pa (math.inf: the hard constraint); the next solve uses it."""
+        if not modulus > 0:
+            raise ValueError(f"yolk bulk modulus = {modulus!r}: must be > 0 (math.inf for a hard yolk)")
+        self.yolk_compliance.Set(0.0 if math.isinf(modulus) else 1.0 / modulus)
+
     def multiplier(self, name: str) -> float:
         index = self.components.get(name)
         if index is None:
@@ -221,8 +235,20 @@ class Problem:
 
 def _rotation_fixed(spec: "MechanicsSpec", geometry: "Shell") -> bool:
     if spec.fix_rotation == "auto":
-        return geometry.is_revolution  # a shell of revolution spins freely in its membrane
+        # a shell of revolution spins freely in its membrane; a mirror-symmetric one (the bean)
+        # nearly so: on the VFI bean the spin's constrained eigenvalue falls from 2.5e-5 to 3e-6 E/h^2
+        # as the furrow deepens, an isolated mode (the next is 5e-3) antisymmetric in y, and Newton
+        # fails there (benchmarks/furrow.py); the symmetric equilibria have no mean spin anyway
+        return geometry.is_revolution or geometry.mirror_symmetric_y
     return spec.fix_rotation == "z"
+
+
+def _free_rigid_modes(poles) -> list[str]:
+    """The rigid modes of a body that nothing touches: all six, less the translation along z and
+    the rotations about x and y where polar faces are held in their planes (u_z = 0 there)."""
+    if poles:
+        return ["tx", "ty", "rz"]
+    return ["tx", "ty", "tz", "rx", "ry", "rz"]
 
 
 def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Mapping[str, float] | None = None,
@@ -231,9 +257,10 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     """The Lagrangian of the module docstring on ``mesh`` with the active strain ``active``, whose
     amplitudes ramp to ``targets`` (default: 1 for each, the homogeneous patch test's ``load``).
     ``contact``/``volume`` default to the scene's mechanics switches; ``rigid = 'all'`` removes all
-    six rigid modes by multipliers (an unconstrained body: the patch test)."""
+    six rigid modes by multipliers (an unconstrained body: the patch test); without contact the free
+    rigid modes are removed anyway (module docstring)."""
     from ngsolve import (CF, BilinearForm, Det, GridFunction, Grad, H1, Id, Integrate, Inv,
-                         NumberSpace, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+                         NumberSpace, Parameter, Variation, VectorH1, ds, dx, specialcf, x, y, z)
     from .potentials import rx
 
     t0 = time.perf_counter()
@@ -257,6 +284,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     rotations = []
     if rigid == "all":
         rotations = ["tx", "ty", "tz", "rx", "ry", "rz"]
+    elif not contact:
+        rotations = _free_rigid_modes(poles)
     elif _rotation_fixed(spec, g):
         rotations = ["rz"]
     for r in rotations:
@@ -306,9 +335,14 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     volume_form += Variation(flux * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
     w = GridFunction(fes)
     V0 = volume_form.Energy(w.vec)
+    compliance = Parameter(0.0)
     if volume:
         lam_v = parts[names["volume"]]
-        form += Variation((lam_v * (flux - V0 / area)) * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+        # -V0 lambda^2/(2K) spread over the face (it integrates to that constant), the compliance
+        # 1/K a Parameter (0: the hard constraint) so that K can change without rebuilding
+        compliance.Set(1.0 / spec.yolk_bulk_modulus if spec.yolk_bulk_modulus > 0 else 0.0)
+        lagrangian = lam_v * (flux - V0 / area) - (0.5 * V0 / area) * compliance * lam_v * lam_v
+        form += Variation(lagrangian * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
     # rotations: the mean skew part of grad u (int curl u = 0), which a symmetric Fa's own
     # u = (Fa - I) X satisfies, unlike int X ^ u = 0
     G = Grad(u)
@@ -323,7 +357,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    active=active, targets=dict(targets), components=names, X=X, V0=V0,
                    reference_volume=reference_volume, has_volume=volume, has_contact=contact,
                    penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations),
-                   poles=tuple(poles), normal=normal, timings={"build": time.perf_counter() - t0})
+                   poles=tuple(poles), normal=normal, yolk_compliance=compliance,
+                   timings={"build": time.perf_counter() - t0})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -366,6 +401,15 @@ def min_det(problem, cf=None) -> float:
     return float(np.min(evaluate_mapped(cf, mapped)))
 
 
+def mean_displacement(problem) -> float:
+    """|int u dV| / |Omega| in µm: the rigid translation of the state (zero where multipliers pin
+    it; with contact, the membrane holds it to the penetration)."""
+    from ngsolve import Integrate, dx
+    u = problem.displacement
+    mean = np.array([Integrate(u[i] * dx, problem.mesh) for i in range(3)]) / problem.reference_volume
+    return float(np.linalg.norm(mean))
+
+
 def elastic_energy(problem) -> float:
     from ngsolve import Det, Grad, Id, Integrate, Inv, dx
     spec = problem.spec
@@ -396,8 +440,8 @@ class BorderedSolver:
     Schur complement S = B^T K^-1 B - D of the global multipliers (k = 1 or 2): the multipliers' dense
     rows stay out of the factorization (UMFPACK's factorization of the whole matrix cost 2.4x the
     Cholesky of K, measured on the VFI bean: benchmarks/newton.py). ``ok`` is False where K's
-    factorization broke down (non-finite, or a singular S); :func:`newton` then solves the whole
-    matrix by UMFPACK."""
+    factorization broke down (non-finite, or a singular S); :class:`SaddleSolver` then solves the
+    whole matrix by UMFPACK, as it does where the answer fails its residual check (a singular K)."""
 
     def __init__(self, mat, free, multiplier_dofs):
         from ngsolve import BitArray
@@ -441,6 +485,40 @@ class BorderedSolver:
             out[self.multipliers[i]] = float(y[i])
 
 
+# a bordered solve is accepted when its residual |A x - r| / |r| is below this; a singular K (the
+# rigid modes held by multipliers only, i.e. no contact) gives ~1e-2 or worse, a regular one ~1e-12
+BORDERED_RESIDUAL = 1e-8
+
+
+class SaddleSolver:
+    """A^-1 on the free dofs of the Newton matrix A: the bordered solve where K factorizes and its
+    answer checks out (one residual per solve), UMFPACK on the whole matrix otherwise (factorized
+    once, on the first failure). ``fallbacks`` counts the solves UMFPACK took over."""
+
+    def __init__(self, mat, free, multiplier_dofs, method: str = "bordered"):
+        self.mat, self.free = mat, free
+        self.bordered = BorderedSolver(mat, free, multiplier_dofs) if method == "bordered" else None
+        self.whole = None
+        self.fallbacks = 0
+        self._check = mat.CreateColVector()
+
+    def _umfpack(self):
+        if self.whole is None:
+            self.whole = self.mat.Inverse(self.free, inverse="umfpack")
+        return self.whole
+
+    def solve(self, r, out) -> None:
+        from ngsolve import Projector
+        if self.bordered is not None and self.bordered.ok and self.whole is None:
+            self.bordered.solve(r, out)
+            self._check.data = self.mat * out - r
+            self._check.data = Projector(self.free, True) * self._check
+            if math.isfinite(out.Norm()) and self._check.Norm() <= BORDERED_RESIDUAL * r.Norm():
+                return
+            self.fallbacks += 1
+        out.data = self._umfpack() * r
+
+
 def _multiplier_dofs(problem) -> list[int]:
     """The dofs of the NumberSpace components (volume, rotations) in the compound space."""
     out = []
@@ -479,16 +557,10 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
             form.AssembleLinearization(w.vec)
             t2 = time.perf_counter()
-            bordered = LINEAR_SOLVER == "bordered"
-            solver = BorderedSolver(form.mat, free, multipliers) if bordered else form.mat.Inverse(free, inverse="umfpack")
+            solver = SaddleSolver(form.mat, free, multipliers, LINEAR_SOLVER)
             t3 = time.perf_counter()
-            if not bordered:
-                du.data = solver * r
-            elif solver.ok:
-                solver.solve(r, du)
-            if bordered and not (solver.ok and math.isfinite(du.Norm())):
-                timings["fallbacks"] += 1
-                du.data = form.mat.Inverse(free, inverse="umfpack") * r
+            solver.solve(r, du)
+            timings["fallbacks"] += solver.fallbacks
             t4 = time.perf_counter()
         timings["residual"] += t1 - t0
         timings["linearize"] += t2 - t1
@@ -541,7 +613,8 @@ def _progress(fraction: float, text: str, stream=sys.stderr) -> None:
 
 def measure(problem) -> dict:
     """The per-step quantities: energy, yolk pressure, volume error, contact, min det F."""
-    out = {"elastic_energy": elastic_energy(problem), "min_det_F": min_det(problem)}
+    out = {"elastic_energy": elastic_energy(problem), "min_det_F": min_det(problem),
+           "mean_displacement_um": mean_displacement(problem)}
     if problem.has_volume:
         V = enclosed_volume(problem)
         out["volume_rel_error"] = abs(V - problem.V0) / problem.V0
@@ -551,26 +624,38 @@ def measure(problem) -> dict:
     return out
 
 
-def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None) -> LoadPath:
+def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None,
+                    start: State | None = None) -> LoadPath:
     """Ramp the amplitudes from 0 to their end values in ``steps`` equal increments (the scene's
     mechanics.steps by default); a failed increment (no Newton convergence, a non-finite
     residual, det F <= 0) is halved from the last converged state, down to mechanics.min_step.
-    ``extra(problem) -> dict`` adds quantities to each step's record.
+    ``extra(problem) -> dict`` adds quantities to each step's record. ``start`` (a converged
+    :class:`State` of this problem's path, e.g. ``load_state`` of a failed run's last_converged.npz)
+    continues the path from its load instead of from 0; its amplitudes must be its load times the
+    targets.
     Raises :class:`MechanicsError` (with the record and the last converged state) when the
     increment falls below min_step."""
     spec = problem.spec
     steps = steps or spec.steps
     tol = spec.newton_tol * spec.E * problem.reference_volume
     t_start = time.perf_counter()
-    problem.set_load(0.0)
+    if start is None:
+        problem.set_load(0.0)
+        load = 0.0
+    else:
+        _check_start(problem, start)
+        problem.restore(start)
+        load = start.load
     history = []
-    states = [problem.state(0.0)]
-    record0 = {"step": 0, "load": 0.0, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
+    states = [problem.state(load)]
+    record0 = {"step": 0, "load": load, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
                "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0, **measure(problem)}
+    if start is not None:
+        record0["resumed"] = True
     if extra:
         record0.update(extra(problem))
     history.append(record0)
-    load, increment, cutbacks = 0.0, 1.0 / steps, 0
+    increment, cutbacks = 1.0 / steps, 0
     try:
         _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra)
     except (KeyboardInterrupt, BudgetError) as exc:
@@ -582,6 +667,20 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
         raise Interrupted(str(exc) or "interrupted", history=history, last_converged=states[-1]) from None
     return LoadPath(steps=history, states=states, problem=problem,
                     timings={"load_path": time.perf_counter() - t_start})
+
+
+def _check_start(problem, start: State) -> None:
+    """A state to continue from belongs to this problem's path: same size, amplitudes = load x targets."""
+    if start.vector.shape != (problem.fes.ndof,):
+        raise MechanicsError(f"the state to continue from has {start.vector.shape[0]} values; this problem has "
+                             f"{problem.fes.ndof} dofs (another mesh, order or set of constraints)")
+    if not 0 <= start.load < 1:
+        raise MechanicsError(f"the state to continue from has load {start.load!r}: must be in [0, 1)")
+    for name, value in start.amplitudes.items():
+        expected = start.load * problem.targets.get(name, 0.0)
+        if not math.isclose(value, expected, rel_tol=1e-9, abs_tol=1e-12):
+            raise MechanicsError(f"the state to continue from has {name} = {value!r} at load {start.load:g}; "
+                                 f"this path's targets give {expected!r} there (another set of amplitudes)")
 
 
 def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra) -> None:
@@ -633,3 +732,4 @@ def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks,
             report(load, f"step {record['step']} load {load:.4f}: {result.iterations} Newton its, "
                             f"|r| {result.residuals[-1]:.2e}, min det F {record['min_det_F']:.4f}")
         increment = min(1.0 / steps, 2 * increment)  # recover after a cut-back
+

@@ -244,8 +244,8 @@ class ActiveSpec:
     at z = ``center_z``; ``width_deg`` and ``length`` default (0) to Table 1; its edges are smoothed
     over ``edge_deg`` and ``edge_length``. The cell function m of the full VFI form has period
     ``cell_width_deg`` and ``cell_contrast`` in [0, 1) (0: a uniform wedge). Amplitudes (the load
-    path's end values) are read from [amplitudes]: alpha_ac (VFI; 1/µm reduced, rad full),
-    alpha_theta and alpha_z (GBE)."""
+    path's end values) are read from [amplitudes]: alpha_ac (VFI; 1/µm reduced, rad full) and the
+    optional apico-basal elongation alpha_ab (VFI, dimensionless), alpha_theta and alpha_z (GBE)."""
 
     kind: str = "vfi"
     form: str = "reduced"
@@ -405,9 +405,10 @@ class MechanicsSpec:
     contact of the outer surface with the vitelline membrane (the initial outer surface), ``penalty``
     in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 5e-3 h).
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
-    pressure). ``fix_rotation``: z removes the rotation about the AP axis (auto: on shells of
-    revolution). Load path: ``steps`` equal increments of the amplitudes, halved on failure down to
-    ``min_step``; Newton stops when |du . r| < ``newton_tol`` E |Omega|."""
+    pressure); ``yolk_bulk_modulus`` K > 0 (Pa) makes the yolk compressible instead, with the
+    pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
+    AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean). Load path: ``steps`` equal increments of the
+    amplitudes, halved on failure down to ``min_step``; Newton stops when |du . r| < ``newton_tol`` E |Omega|."""
 
     material: str = "svk"
     E: float = 100.0
@@ -418,6 +419,7 @@ class MechanicsSpec:
     penalty: float = 0.0
     contact_tolerance: float = 0.0
     volume: bool = True
+    yolk_bulk_modulus: float = 0.0
     fix_rotation: str = "auto"
     steps: int = 8
     min_step: float = 1.0 / 256
@@ -444,7 +446,7 @@ class MechanicsSpec:
             raise SceneError(f"mechanics.order = {self.order!r}: must be 1..4")
         if self.formulation == "mixed" and self.order < 2:
             raise SceneError("mechanics.order = 1 with formulation = 'mixed': Taylor-Hood needs order >= 2")
-        for name in ("penalty", "contact_tolerance"):
+        for name in ("penalty", "contact_tolerance", "yolk_bulk_modulus"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise SceneError(f"mechanics.{name} = {value!r}: must be a finite number >= 0 (0: the default)")
@@ -464,7 +466,7 @@ class MechanicsSpec:
 
 
 # amplitude names of each active-strain kind (the load path's end values, in [amplitudes])
-ACTIVE_AMPLITUDES = {"vfi": ("alpha_ac",), "gbe": ("alpha_theta", "alpha_z")}
+ACTIVE_AMPLITUDES = {"vfi": ("alpha_ac", "alpha_ab"), "gbe": ("alpha_theta", "alpha_z")}
 # amplitudes of the elementary deformations (Eqs. 24-25)
 DEFORMATION_AMPLITUDES = {"elongation": "alpha_el", "bending": "alpha_ben"}
 
@@ -584,6 +586,9 @@ def _check_active_amplitudes(scene) -> None:
         if not abs(alpha) < limit:
             raise SceneError(f"amplitudes.alpha_ac = {alpha!r}: inverts the active strain (det Fa <= 0 "
                              f"on the apical or basal surface); |alpha_ac| must be < {text} = {limit:.6g}")
+        if not scene.amplitude("alpha_ab") > -1:
+            raise SceneError(f"amplitudes.alpha_ab = {scene.amplitude('alpha_ab')!r}: 1 + alpha_ab must be > 0 "
+                             "(the apico-basal stretch of the cells cannot be negative)")
     else:
         for name in ("alpha_theta", "alpha_z"):
             alpha = scene.amplitude(name)

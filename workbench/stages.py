@@ -155,7 +155,7 @@ def _shell_needs(scene) -> tuple[str, ...]:
     return ()
 
 
-_ACTIVE_AMPLITUDES = ("amplitudes.alpha_ac", "amplitudes.alpha_theta", "amplitudes.alpha_z")
+_ACTIVE_AMPLITUDES = ("amplitudes.alpha_ac", "amplitudes.alpha_ab", "amplitudes.alpha_theta", "amplitudes.alpha_z")
 
 STAGES: dict[str, Stage] = {s.name: s for s in (
     Stage("mesh", _lazy("meshing", "mesh_scene"), reads=("geometry", "mesh", "order"), timing="mesh",

@@ -98,6 +98,13 @@ class Shell:
         return False
 
     @property
+    def mirror_symmetric_y(self) -> bool:
+        """The shell is its own mirror image in the plane y = 0. The active regions are centred on
+        the ventral midline (y = 0), so the equilibria are mirror-symmetric too and have no mean
+        rotation about z: pinning it removes only the near-free spin of the body in its membrane."""
+        return self.is_revolution
+
+    @property
     def has_vitelline_membrane(self) -> bool:
         """The outer surface is a closed ellipsoidal membrane around a yolk (active strain)."""
         return False

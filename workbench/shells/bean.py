@@ -34,6 +34,10 @@ class BeanShell(_openings.SlitAndPoles, Shell):
     slit: bool = False
     pole_cut: float = 1.0
 
+    @property
+    def mirror_symmetric_y(self) -> bool:
+        return True  # the four pieces are symmetric in y (lateral semi-axis on both sides)
+
     def validate(self) -> None:
         check_positive(self.kind, anterior=self.anterior, posterior=self.posterior, dorsal=self.dorsal,
                        ventral=self.ventral, lateral=self.lateral, h=self.h)

@@ -1,0 +1,164 @@
+"""What limits the ventral furrow (issue #11; docs/theory.md §7.4): the invagination depth against the
+apical constriction, one curve per model, each run until its solver stops, and why it stopped.
+
+Every curve is a load path on the VFI bean (geometries/vfi_bean.toml: reduced form, P2, one layer)
+ramped to ``alpha_ac = -0.08 /µm`` (apical circumferential shortening alpha_ac h/2 = 60 %, the top of
+the biological 50-60 %) in ``STEPS`` increments. At every converged state: the depth (inward
+displacement of the apical ventral midline; rigid translation pinned: by the membrane with contact,
+by multipliers without), min det F, the yolk pressure, and the lowest eigenvalue of the constrained
+tangent stiffness (workbench.stability, mu h^2/E: > 0 stable). Why a curve stopped:
+- "limit point": Newton fails while the lowest eigenvalue falls to 0: below half its largest value
+  on the curve, and its linear extrapolation from the last two states vanishes within one nominal
+  increment (1/STEPS) of the last converged load (Newton's basin shrinks as the tangent turns
+  singular, so it fails a little before the singular point);
+- "inversion": an element's det F <= 0;
+- "Newton budget": no convergence in mechanics.newton_maxit at every halved increment, with the
+  tangent still positive definite;
+
+Groups (each a list of curves):
+  constraints   SVK, halving (the paper's model as given): contact +-, yolk +-
+  materials     neo-Hookean, halving: contact + yolk, contact
+  yolk          contact + a compressible yolk, K = 10, 100, 1000 Pa
+  apicobasal    contact + hard yolk + apico-basal elongation alpha_ab = 0.25, 0.5
+  spin          contact +- yolk with the rotation about the AP axis left free
+
+    python benchmarks/furrow.py [GROUP ...]      # all groups: ~1 h on 2 cores
+    python benchmarks/furrow.py --replay         # the tables from results/furrow.json
+
+Prints one table per curve and a summary table; writes benchmarks/results/furrow.json (merged per
+curve, so groups can be run separately).
+"""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+SCENE = HERE.parent / "geometries" / "vfi_bean.toml"
+ALPHA_END = -0.08
+STEPS = 8
+# halving down to 1/64 of the path: enough to locate a limit point to 1.5 % of the amplitude
+BASE = [f"amplitudes.alpha_ac={ALPHA_END}", f"mechanics.steps={STEPS}", "mechanics.min_step=0.015625"]
+CURVES = {
+    "constraints": [("svk contact+yolk", [], True, True), ("svk contact", [], True, False),
+                    ("svk yolk", [], False, True), ("svk free", [], False, False)],
+    "materials": [("neo-Hookean contact+yolk", ["mechanics.material='neo_hookean'"], True, True),
+                  ("neo-Hookean contact", ["mechanics.material='neo_hookean'"], True, False)],
+    "yolk": [(f"svk contact+yolk K={K:g} Pa", [f"mechanics.yolk_bulk_modulus={K}"], True, True)
+             for K in (10.0, 100.0, 1000.0)],
+    "apicobasal": [(f"svk contact+yolk alpha_ab={a:g}", [f"amplitudes.alpha_ab={a}"], True, True)
+                   for a in (0.25, 0.5)],
+    # the spin about the AP axis left free (the stage's choice before it was pinned on the bean)
+    "spin": [("svk contact, spin free", ["mechanics.fix_rotation='none'"], True, False),
+             ("svk contact+yolk, spin free", ["mechanics.fix_rotation='none'"], True, True)],
+}
+
+
+def classify(rows: list[dict], reason: str, increment: float) -> str:
+    if not reason:
+        return "completed"
+    if "inverted" in reason:
+        return "inversion"
+    stable = [r for r in rows if r["lowest_h2_over_E"] == r["lowest_h2_over_E"]]
+    if len(stable) >= 3:
+        (a0, m0), (a1, m1) = [(r["load"], r["lowest_h2_over_E"]) for r in stable[-2:]]
+        largest = max(r["lowest_h2_over_E"] for r in stable[1:])
+        if m1 < m0 and a1 > a0 and m1 < 0.5 * largest:
+            zero = a1 + m1 * (a1 - a0) / (m0 - m1)
+            if zero < a1 + increment:
+                return f"limit point (lowest eigenvalue -> 0 at alpha_ac ~{zero * ALPHA_END:.4f})"
+    return "Newton budget"
+
+
+def run_curve(label: str, overrides: list[str], contact: bool, volume: bool, upstream_cache) -> dict:
+    from workbench import mechanics
+    from workbench.errors import MechanicsError
+    from workbench.morphogenesis import invagination_depth
+    from workbench.pipeline import run_scene
+    from workbench.scene import load_scene
+    from workbench.stability import constrained_eigenvalues
+
+    scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
+    res = run_scene(scene, upstream_cache, progress=False)
+    targets = {name: scene.amplitude(name) for name in ("alpha_ac", "alpha_ab")}
+    problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=targets, contact=contact,
+                                      volume=volume, normal=res.frames.normal)
+
+    def extra(p):
+        out = invagination_depth(p, scene)
+        out.update({"lowest_h2_over_E": constrained_eigenvalues(p, count=2)["lowest_h2_over_E"]})
+        return out
+
+    t0 = time.perf_counter()
+    reason = ""
+    try:
+        steps = mechanics.solve_load_path(problem, progress=True, extra=extra).steps
+    except MechanicsError as exc:
+        steps, reason = exc.history, str(exc)
+    wall = time.perf_counter() - t0
+    h = scene.geometry.h
+    rows = [{"load": s["load"], "alpha_ac": s["amplitudes"]["alpha_ac"],
+             "apical_shortening_percent": -100 * s["amplitudes"]["alpha_ac"] * h / 2,
+             "depth_um": s["invagination_depth_um"], "depth_over_h": s["invagination_depth_over_h"],
+             "min_det_F": s["min_det_F"], "lowest_h2_over_E": s["lowest_h2_over_E"],
+             "yolk_pressure_Pa": s.get("yolk_pressure_Pa"), "newton_iterations": s["newton_iterations"],
+             "mean_displacement_um": s["mean_displacement_um"]}
+            for s in steps]
+    return {"curve": label, "overrides": overrides, "contact": contact, "yolk": volume, "ndof": problem.fes.ndof,
+            "rows": rows, "stopped": classify(rows, reason, 1.0 / STEPS), "error": reason,
+            "wall_s": wall, "max_depth_over_h": max(r["depth_over_h"] for r in rows),
+            "end_shortening_percent": rows[-1]["apical_shortening_percent"]}
+
+
+def print_curve(c: dict) -> None:
+    print(f"\n{c['curve']} ({c['ndof']} dofs, {c['wall_s']:.0f} s): {c['stopped']}")
+    print(f"{'alpha_ac':>9} {'apical %':>8} {'depth um':>9} {'depth/h':>8} {'min detF':>8} {'mu h2/E':>10} "
+          f"{'p yolk Pa':>9} {'its':>4}")
+    for r in c["rows"]:
+        p = r["yolk_pressure_Pa"]
+        print(f"{r['alpha_ac']:>9.4f} {r['apical_shortening_percent']:>8.1f} {r['depth_um']:>9.2f} "
+              f"{r['depth_over_h']:>8.3f} {r['min_det_F']:>8.3f} {r['lowest_h2_over_E']:>10.3g} "
+              f"{'' if p is None else f'{p:.3g}':>9} {r['newton_iterations']:>4}")
+
+
+def main() -> None:
+    from workbench.pipeline import StageCache
+    groups = [a for a in sys.argv[1:] if not a.startswith("-")] or list(CURVES)
+    if "--replay" in sys.argv:  # the tables again from the stored curves, re-classified
+        groups = []
+    unknown = set(groups) - set(CURVES)
+    if unknown:
+        raise SystemExit(f"unknown groups {sorted(unknown)}; known: {', '.join(CURVES)}")
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / "furrow.json"
+    stored = json.loads(path.read_text()) if path.exists() else {"curves": []}
+    curves = {c["curve"]: c for c in stored["curves"]}
+    cache = StageCache()  # the mesh, V3 and frames once for all curves
+    for group in groups:
+        for label, overrides, contact, volume in CURVES[group]:
+            curve = run_curve(label, overrides, contact, volume, cache)
+            curve["group"] = group
+            curves[label] = curve
+            print_curve(curve)
+            path.write_text(json.dumps({"benchmark": "furrow", "machine": platform.node(), "scene": "vfi_bean",
+                                        "alpha_end": ALPHA_END, "steps": STEPS,
+                                        "curves": list(curves.values())}, indent=1))
+    if not groups:
+        for c in curves.values():
+            c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS)
+            print_curve(c)
+        path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
+    print(f"\n{'curve':>42} {'stopped':>48} {'max depth/h':>11} {'at apical %':>11} {'wall s':>7}")
+    for c in curves.values():
+        best = max(c["rows"], key=lambda r: r["depth_over_h"])
+        print(f"{c['curve']:>42} {c['stopped'][:48]:>48} {best['depth_over_h']:>11.3f} "
+              f"{best['apical_shortening_percent']:>11.1f} {c['wall_s']:>7.0f}")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
