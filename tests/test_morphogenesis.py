@@ -299,6 +299,25 @@ def test_a_compressible_yolk_tends_to_the_hard_constraint(vfi_bean):
         assert d1 < d0 / 5 and p1 < p0 / 5, gaps
 
 
+def test_a_saved_state_continues_the_slab_path_to_the_same_answer(tmp_path):
+    """The patch test's path (Fa = I + load (A - I), two steps) saved at load 1/2, loaded, and
+    continued: the uninterrupted end state to round-off (the same equilibrium, u = (Fa - I) X);
+    the bean's path with contact and yolk is the slow test below."""
+    from workbench.active import homogeneous
+    from workbench.meshing import mesh_scene
+    from workbench.mechanics import build_problem, load_state, solve_load_path
+
+    scene = _slab_scene(steps=2)
+    problem = build_problem(mesh_scene(scene).mesh, homogeneous(FA), scene, contact=False, volume=False, rigid="all")
+    whole = solve_load_path(problem, progress=False)
+    state = load_state(whole.states[1].save(tmp_path / "state.npz"))
+    resumed = solve_load_path(problem, progress=False, start=state)
+    assert resumed.steps[0]["resumed"] and resumed.steps[0]["load"] == 0.5 and resumed.steps[-1]["load"] == 1.0
+    end = whole.states[-1].vector
+    assert np.linalg.norm(problem.w.vec.FV().NumPy() - end) < 1e-8 * np.linalg.norm(end)
+
+
+@pytest.mark.slow
 def test_a_saved_state_continues_the_path_to_the_same_answer(vfi_bean, tmp_path):
     """The default path's step-1 state, saved and loaded (as a failed run's last_converged.npz
     would be), continued to load 1: the uninterrupted run's end state to the Newton tolerance

@@ -87,6 +87,10 @@ def _settable(scene, field):
 
 
 CASES = [(stage, read) for stage in STAGES for read in STAGES[stage].reads]
+# the morphogenesis path reads every amplitude through the same targets dict: alpha_ac's case runs
+# in the default suite, the other amplitudes' cases (~8 s each) under -m slow
+_SLOW_CASES = {("morphogenesis", "amplitudes.alpha_ab"), ("morphogenesis", "amplitudes.alpha_theta"),
+               ("morphogenesis", "amplitudes.alpha_z")}
 
 
 def test_every_stage_and_read_is_covered():
@@ -94,7 +98,8 @@ def test_every_stage_and_read_is_covered():
     assert {r for s in STAGES.values() for r in s.reads} <= set(MUTATIONS)
 
 
-@pytest.mark.parametrize("stage, read", CASES, ids=[f"{s}<-{r}" for s, r in CASES])
+@pytest.mark.parametrize("stage, read", [pytest.param(s, r, marks=pytest.mark.slow) if (s, r) in _SLOW_CASES
+                                         else (s, r) for s, r in CASES], ids=[f"{s}<-{r}" for s, r in CASES])
 def test_changing_a_read_field_recomputes_the_stage(stage, read):
     cache = StageCache(size=64)
     scene = _base_for(stage, read)
