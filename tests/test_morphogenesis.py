@@ -413,7 +413,7 @@ def test_the_folded_scene_folds_the_furrow_one_thickness_deep():
     """geometries/vfi_bean_folded.toml (60 % apical shortening, contact, yolk K = 10 Pa): the
     published 1.29 h (19.3 µm; benchmarks/results/furrow.json, curve K = 10 Pa, the same path)
     to 1 % (the same mesh and steps: only the Newton tolerance's and the thread order's rounding
-    differ), every state stable and uninverted, the yolk's volume change -p/K (~5 %). ~2 min."""
+    differ), every state stable and uninverted, the yolk's volume change -p/K (~5 %). ~70 s."""
     from workbench.pipeline import StageCache, run_scene
     from workbench.stability import constrained_eigenvalues
     scene = load_scene(GEOMETRIES / "vfi_bean_folded.toml")
