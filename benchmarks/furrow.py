@@ -63,10 +63,9 @@ def classify(rows: list[dict], reason: str, increment: float) -> str:
         return "completed"
     if "inverted" in reason:
         return "inversion"
-    stable = [r for r in rows if r["lowest_h2_over_E"] == r["lowest_h2_over_E"]]
-    if len(stable) >= 3:
-        (a0, m0), (a1, m1) = [(r["load"], r["lowest_h2_over_E"]) for r in stable[-2:]]
-        largest = max(r["lowest_h2_over_E"] for r in stable[1:])
+    if len(rows) >= 3:
+        (a0, m0), (a1, m1) = [(r["load"], r["lowest_h2_over_E"]) for r in rows[-2:]]
+        largest = max(r["lowest_h2_over_E"] for r in rows[1:])
         if m1 < m0 and a1 > a0 and m1 < 0.5 * largest:
             zero = a1 + m1 * (a1 - a0) / (m0 - m1)
             if zero < a1 + increment:
@@ -84,8 +83,7 @@ def run_curve(label: str, overrides: list[str], contact: bool, volume: bool, ups
 
     scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
     res = run_scene(scene, upstream_cache, progress=False)
-    targets = {name: scene.amplitude(name) for name in ("alpha_ac", "alpha_ab")}
-    problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=targets, contact=contact,
+    problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(), contact=contact,
                                       volume=volume, normal=res.frames.normal)
 
     def extra(p):

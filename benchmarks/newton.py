@@ -37,8 +37,8 @@ def run(variant: str, upstream) -> dict:
     mechanics.LINEAR_SOLVER = options["solver"]
     try:
         scene, res = upstream
-        targets = {"alpha_ac": scene.amplitude("alpha_ac")}
-        problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=targets, normal=res.frames.normal)
+        problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
+                                          normal=res.frames.normal)
         t0 = time.perf_counter()
         path = mechanics.solve_load_path(problem, progress=False)
         wall = time.perf_counter() - t0

@@ -241,27 +241,38 @@ def test_constrained_eigenvalues_against_a_dense_null_space_solve():
     assert result["lowest"] > 0  # a prestrained but stable body
 
 
-def test_a_compressible_yolk_loses_the_volume_its_pressure_says(vfi_bean):
-    """K = 1e3 Pa at the default path's end state (warm-started from the hard yolk): dV/V0 = -p/K
-    (the multiplier's stationarity, to Newton accuracy) and the furrow deeper than the hard yolk's.
-    The approach to the hard yolk as K grows is the slow test below."""
+def _yolk_moduli_solved(vfi_bean, moduli):
+    """(pressure, dV/V0, depth) of the default path's end state re-solved at each yolk modulus K in
+    turn, each warm-started from the one before (the first from the hard yolk's state), then the hard
+    yolk and its state put back; and (pressure, depth) of the hard yolk itself."""
     from workbench.mechanics import enclosed_volume, newton
     from workbench.morphogenesis import invagination_depth
 
     m = vfi_bean.morphogenesis
     problem, scene = m.problem, vfi_bean.scene
     hard_state = m.states[-1]
-    hard_depth = invagination_depth(problem, scene)["invagination_depth_um"]
+    hard = (-problem.multiplier("volume"), invagination_depth(problem, scene)["invagination_depth_um"])
     tol = scene.mechanics.newton_tol * scene.mechanics.E * problem.reference_volume
+    rows = []
     try:
-        problem.set_yolk_bulk_modulus(1e3)
-        assert newton(problem, 25, tol).converged
-        p = -problem.multiplier("volume")
-        assert (enclosed_volume(problem) - problem.V0) / problem.V0 == pytest.approx(-p / 1e3, rel=1e-6)
-        assert invagination_depth(problem, scene)["invagination_depth_um"] > hard_depth
+        for K in moduli:
+            problem.set_yolk_bulk_modulus(K)
+            assert newton(problem, 25, tol).converged
+            rows.append((-problem.multiplier("volume"), (enclosed_volume(problem) - problem.V0) / problem.V0,
+                         invagination_depth(problem, scene)["invagination_depth_um"]))
     finally:
         problem.set_yolk_bulk_modulus(math.inf)
         problem.restore(hard_state)
+    return rows, hard
+
+
+def test_a_compressible_yolk_loses_the_volume_its_pressure_says(vfi_bean):
+    """K = 1e3 Pa at the default path's end state (warm-started from the hard yolk): dV/V0 = -p/K
+    (the multiplier's stationarity, to Newton accuracy) and the furrow deeper than the hard yolk's.
+    The approach to the hard yolk as K grows is the slow test below."""
+    [(p, dV, depth)], (_, hard_depth) = _yolk_moduli_solved(vfi_bean, [1e3])
+    assert dV == pytest.approx(-p / 1e3, rel=1e-6)
+    assert depth > hard_depth
 
 
 @pytest.mark.slow
@@ -271,29 +282,13 @@ def test_a_compressible_yolk_tends_to_the_hard_constraint(vfi_bean):
     (the multiplier's stationarity, to Newton accuracy), and the depth and the pressure approach the
     hard yolk's like 1/K (each tenfold K cuts the gap by more than 5: first order in 1/K, whose
     coefficient changes little over this range)."""
-    from workbench.mechanics import enclosed_volume, newton
-    from workbench.morphogenesis import invagination_depth
-
-    m = vfi_bean.morphogenesis
-    problem, scene = m.problem, vfi_bean.scene
-    hard_state = m.states[-1]
-    hard_depth = invagination_depth(problem, scene)["invagination_depth_um"]
-    hard_pressure = -problem.multiplier("volume")
-    tol = scene.mechanics.newton_tol * scene.mechanics.E * problem.reference_volume
+    moduli = (1e5, 1e4, 1e3)
+    rows, (hard_pressure, hard_depth) = _yolk_moduli_solved(vfi_bean, moduli)
     gaps = []
-    try:
-        for K in (1e5, 1e4, 1e3):
-            problem.set_yolk_bulk_modulus(K)
-            assert newton(problem, 25, tol).converged
-            p = -problem.multiplier("volume")
-            dV = (enclosed_volume(problem) - problem.V0) / problem.V0
-            assert dV == pytest.approx(-p / K, rel=1e-6)
-            depth = invagination_depth(problem, scene)["invagination_depth_um"]
-            gaps.append((abs(depth - hard_depth), abs(p - hard_pressure)))
-            assert depth > hard_depth  # a softer yolk lets the furrow go deeper
-    finally:
-        problem.set_yolk_bulk_modulus(math.inf)
-        problem.restore(hard_state)
+    for K, (p, dV, depth) in zip(moduli, rows):
+        assert dV == pytest.approx(-p / K, rel=1e-6)
+        assert depth > hard_depth  # a softer yolk lets the furrow go deeper
+        gaps.append((abs(depth - hard_depth), abs(p - hard_pressure)))
     gaps.reverse()  # K ascending
     for (d0, p0), (d1, p1) in zip(gaps, gaps[1:]):
         assert d1 < d0 / 5 and p1 < p0 / 5, gaps

@@ -243,12 +243,15 @@ def _rotation_fixed(spec: "MechanicsSpec", geometry: "Shell") -> bool:
     return spec.fix_rotation == "z"
 
 
+RIGID_MODES = ("tx", "ty", "tz", "rx", "ry", "rz")
+
+
 def _free_rigid_modes(poles) -> list[str]:
     """The rigid modes of a body that nothing touches: all six, less the translation along z and
     the rotations about x and y where polar faces are held in their planes (u_z = 0 there)."""
     if poles:
         return ["tx", "ty", "rz"]
-    return ["tx", "ty", "tz", "rx", "ry", "rz"]
+    return list(RIGID_MODES)
 
 
 def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Mapping[str, float] | None = None,
@@ -283,7 +286,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         spaces.append(NumberSpace(mesh))
     rotations = []
     if rigid == "all":
-        rotations = ["tx", "ty", "tz", "rx", "ry", "rz"]
+        rotations = list(RIGID_MODES)
     elif not contact:
         rotations = _free_rigid_modes(poles)
     elif _rotation_fixed(spec, g):
@@ -545,6 +548,9 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
     r_current = False  # r holds the residual at w already
     timings = problem.timings.setdefault("newton", {"residual": 0.0, "linearize": 0.0, "factorize": 0.0,
                                                      "solve": 0.0, "iterations": 0, "fallbacks": 0})
+    # once the bordered solve has failed its check (a K singular by construction: rigid modes held
+    # by multipliers only), the rest of this solve goes to UMFPACK without factorizing K first
+    method = LINEAR_SOLVER
     for it in range(1, maxit + 1):
         with TaskManager():
             t0 = time.perf_counter()
@@ -557,10 +563,12 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
             form.AssembleLinearization(w.vec)
             t2 = time.perf_counter()
-            solver = SaddleSolver(form.mat, free, multipliers, LINEAR_SOLVER)
+            solver = SaddleSolver(form.mat, free, multipliers, method)
             t3 = time.perf_counter()
             solver.solve(r, du)
             timings["fallbacks"] += solver.fallbacks
+            if solver.fallbacks:
+                method = "umfpack"
             t4 = time.perf_counter()
         timings["residual"] += t1 - t0
         timings["linearize"] += t2 - t1
@@ -732,4 +740,3 @@ def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks,
             report(load, f"step {record['step']} load {load:.4f}: {result.iterations} Newton its, "
                             f"|r| {result.residuals[-1]:.2e}, min det F {record['min_det_F']:.4f}")
         increment = min(1.0 / steps, 2 * increment)  # recover after a cut-back
-

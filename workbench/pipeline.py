@@ -160,9 +160,7 @@ class Results:
         if self.deformations is not None:
             out["deformations"] = self.deformations.summary()
         if self.active is not None:
-            from .scene import ACTIVE_AMPLITUDES
-            targets = {n: s.amplitude(n) for n in ACTIVE_AMPLITUDES.get(self.active.kind, ())}
-            out["active"] = {**self.active.summary(), "targets": targets}
+            out["active"] = {**self.active.summary(), "targets": s.active_targets()}
         if self.morphogenesis is not None:
             _merge(out, self.morphogenesis.summary())
         if self.outputs.get("shell_mechanics") is not None:

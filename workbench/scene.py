@@ -407,8 +407,9 @@ class MechanicsSpec:
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
     pressure); ``yolk_bulk_modulus`` K > 0 (Pa) makes the yolk compressible instead, with the
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
-    AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean). Load path: ``steps`` equal increments of the
-    amplitudes, halved on failure down to ``min_step``; Newton stops when |du . r| < ``newton_tol`` E |Omega|."""
+    AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean). Load path:
+    ``steps`` equal increments of the amplitudes, halved on failure down to ``min_step``; Newton
+    stops when |du . r| < ``newton_tol`` E |Omega|."""
 
     material: str = "svk"
     E: float = 100.0
@@ -496,6 +497,10 @@ class Scene:
 
     def amplitude(self, name: str, default: float = 0.0) -> float:
         return dict(self.amplitudes).get(name, default)
+
+    def active_targets(self) -> dict:
+        """The end values of the active strain's amplitudes (0 where [amplitudes] omits one)."""
+        return {name: self.amplitude(name) for name in ACTIVE_AMPLITUDES.get(self.active.kind, ())}
 
     def replace(self, **changes) -> "Scene":
         """A new validated scene with top-level fields replaced (``geometry=...``, ``order=...``)."""

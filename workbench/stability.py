@@ -52,7 +52,7 @@ def constrained_eigenvalues(problem: "Problem", count: int = 3) -> dict:
         solver = SaddleSolver(form.mat, problem.fes.FreeDofs(), _multiplier_dofs(problem))
     free = np.array(problem.fes.FreeDofs(), dtype=bool)
     u_range = problem.fes.Range(0) if len(problem.components) else range(problem.fes.ndof)
-    u_dofs = np.array([d for d in range(u_range.start, u_range.stop) if free[d]])
+    u_dofs = u_range.start + np.flatnonzero(free[u_range.start:u_range.stop])
     M = _mass_matrix(problem)[u_dofs][:, u_dofs]
     rhs, out = w.vec.CreateVector(), w.vec.CreateVector()
     rhs_np, out_np = rhs.FV().NumPy(), out.FV().NumPy()
