@@ -1,7 +1,7 @@
 """What limits the ventral furrow (issue #11; docs/theory.md §7.4): the invagination depth against the
 apical constriction, one curve per model, each run until its solver stops, and why it stopped.
 
-Every curve is a load path on the VFI bean (geometries/vfi_bean.toml: reduced form, P2, one layer)
+Every curve is a load path on the VFI bean (geometries/vfi_bean_hard_yolk.toml: reduced form, P2, one layer)
 ramped to ``alpha_ac = -0.08 /µm`` (apical circumferential shortening alpha_ac h/2 = 60 %, the top of
 the biological 50-60 %) in ``STEPS`` increments. At every converged state: the depth (inward
 displacement of the apical ventral midline; rigid translation pinned: by the membrane with contact,
@@ -38,7 +38,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-SCENE = HERE.parent / "geometries" / "vfi_bean.toml"
+SCENE = HERE.parent / "geometries" / "vfi_bean_hard_yolk.toml"
 ALPHA_END = -0.08
 STEPS = 8
 # halving down to 1/64 of the path: enough to locate a limit point to 1.5 % of the amplitude
@@ -58,7 +58,9 @@ CURVES = {
 }
 
 
-def classify(rows: list[dict], reason: str, increment: float) -> str:
+def classify(rows: list[dict], reason: str, increment: float, name: str = "alpha_ac", end: float = ALPHA_END) -> str:
+    """Why a curve stopped (module docstring); ``rows`` have "load" and "lowest_h2_over_E", the
+    limit point is quoted as the amplitude ``name`` whose value at load 1 is ``end``."""
     if not reason:
         return "completed"
     if "inverted" in reason:
@@ -69,35 +71,39 @@ def classify(rows: list[dict], reason: str, increment: float) -> str:
         if m1 < m0 and a1 > a0 and m1 < 0.5 * largest:
             zero = a1 + m1 * (a1 - a0) / (m0 - m1)
             if zero < a1 + increment:
-                return f"limit point (lowest eigenvalue -> 0 at alpha_ac ~{zero * ALPHA_END:.4f})"
+                return f"limit point (lowest eigenvalue -> 0 at {name} ~{zero * end:.4f})"
     return "Newton budget"
+
+
+def traced_path(problem, measure) -> tuple[list, str, float]:
+    """The load path with ``measure(problem)`` and the lowest constrained eigenvalue at every
+    converged state: (its steps, why it stopped or "", its wall time)."""
+    from workbench import mechanics
+    from workbench.errors import MechanicsError
+    from workbench.stability import constrained_eigenvalues
+
+    def extra(p):
+        return {**measure(p), "lowest_h2_over_E": constrained_eigenvalues(p, count=2)["lowest_h2_over_E"]}
+
+    t0 = time.perf_counter()
+    try:
+        return mechanics.solve_load_path(problem, progress=True, extra=extra).steps, "", time.perf_counter() - t0
+    except MechanicsError as exc:
+        return exc.history, str(exc), time.perf_counter() - t0
 
 
 def run_curve(label: str, overrides: list[str], contact: bool, volume: bool, upstream_cache) -> dict:
     from workbench import mechanics
-    from workbench.errors import MechanicsError
     from workbench.morphogenesis import invagination_depth
     from workbench.pipeline import run_scene
     from workbench.scene import load_scene
-    from workbench.stability import constrained_eigenvalues
 
     scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
     res = run_scene(scene, upstream_cache, progress=False)
     problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(), contact=contact,
                                       volume=volume, normal=res.frames.normal)
 
-    def extra(p):
-        out = invagination_depth(p, scene)
-        out.update({"lowest_h2_over_E": constrained_eigenvalues(p, count=2)["lowest_h2_over_E"]})
-        return out
-
-    t0 = time.perf_counter()
-    reason = ""
-    try:
-        steps = mechanics.solve_load_path(problem, progress=True, extra=extra).steps
-    except MechanicsError as exc:
-        steps, reason = exc.history, str(exc)
-    wall = time.perf_counter() - t0
+    steps, reason, wall = traced_path(problem, lambda p: invagination_depth(p, scene))
     h = scene.geometry.h
     rows = [{"load": s["load"], "alpha_ac": s["amplitudes"]["alpha_ac"],
              "apical_shortening_percent": -100 * s["amplitudes"]["alpha_ac"] * h / 2,
@@ -123,18 +129,30 @@ def print_curve(c: dict) -> None:
               f"{'' if p is None else f'{p:.3g}':>9} {r['newton_iterations']:>4}")
 
 
+def selection(known, what: str) -> list[str]:
+    """The ``what`` (groups, curves) named on the command line, all if none, none with --replay
+    (the tables again from the stored curves, re-classified)."""
+    if "--replay" in sys.argv:
+        return []
+    names = [a for a in sys.argv[1:] if not a.startswith("-")] or list(known)
+    unknown = set(names) - set(known)
+    if unknown:
+        raise SystemExit(f"unknown {what} {sorted(unknown)}; known: {', '.join(known)}")
+    return names
+
+
+def stored_curves(path: Path) -> tuple[dict, dict]:
+    """The stored results (or none) and their curves by name: a run merges into them per curve."""
+    stored = json.loads(path.read_text()) if path.exists() else {"curves": []}
+    return stored, {c["curve"]: c for c in stored["curves"]}
+
+
 def main() -> None:
     from workbench.pipeline import StageCache
-    groups = [a for a in sys.argv[1:] if not a.startswith("-")] or list(CURVES)
-    if "--replay" in sys.argv:  # the tables again from the stored curves, re-classified
-        groups = []
-    unknown = set(groups) - set(CURVES)
-    if unknown:
-        raise SystemExit(f"unknown groups {sorted(unknown)}; known: {', '.join(CURVES)}")
+    groups = selection(CURVES, "groups")
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / "furrow.json"
-    stored = json.loads(path.read_text()) if path.exists() else {"curves": []}
-    curves = {c["curve"]: c for c in stored["curves"]}
+    stored, curves = stored_curves(path)
     cache = StageCache()  # the mesh, V3 and frames once for all curves
     for group in groups:
         for label, overrides, contact, volume in CURVES[group]:
@@ -142,7 +160,7 @@ def main() -> None:
             curve["group"] = group
             curves[label] = curve
             print_curve(curve)
-            path.write_text(json.dumps({"benchmark": "furrow", "machine": platform.node(), "scene": "vfi_bean",
+            path.write_text(json.dumps({"benchmark": "furrow", "machine": platform.node(), "scene": "vfi_bean_hard_yolk",
                                         "alpha_end": ALPHA_END, "steps": STEPS,
                                         "curves": list(curves.values())}, indent=1))
     if not groups:

@@ -1,14 +1,16 @@
 """The Newton iteration of the morphogenesis stage, phase by phase (issue #11 item 4; docs/theory.md §7).
 
-The default VFI load path (geometries/vfi_bean.toml: P2, one layer, 6 steps, contact and the yolk
-volume) run three ways in one process, alternating:
+The hard-yolk VFI load path (geometries/vfi_bean_hard_yolk.toml: P2, one layer, 6 steps, contact
+and the yolk volume) run three ways in one process, alternating:
 - ``umfpack``: the Hessian's Fa^-1 and det Fa re-evaluated inside the automatic differentiation,
   UMFPACK on the whole matrix with the yolk multiplier (the stage as it was);
 - ``cached``: Fa^-1, det Fa cached per integration point (ngsolve.fem.CacheCF), still UMFPACK;
 - ``bordered``: cached, and the bordered solve (sparse Cholesky of the displacement block, a Schur
   complement for the multiplier), the default.
-For each: the depth (the three must agree to round-off), Newton iterations, the seconds per
-iteration in residual, linearization, factorization and solve, and the load path's wall time.
+The default (folded) VFI path (geometries/vfi_bean.toml: 8 steps to 60 % apical shortening, yolk
+K = 10 Pa) is run with the default. For each: the depth (the variants agree to round-off), Newton
+iterations, the seconds per iteration in residual, linearization, factorization and solve, and the
+load path's wall time; the speed-up is against ``bordered`` on the same path.
 Prints the table, writes benchmarks/results/newton.json.
 
     python benchmarks/newton.py [--repeat N]
@@ -22,10 +24,13 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
-SCENE = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
+SCENE = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean_hard_yolk.toml"
 VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack"},
             "cached": {"cache": True, "solver": "umfpack"},
             "bordered": {"cache": True, "solver": "bordered"}}
+# the default (folded) VFI path as well, with the default solver
+FOLDED = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
+FOLDED_VARIANTS = ("bordered",)
 
 
 def run(variant: str, upstream) -> dict:
@@ -46,7 +51,8 @@ def run(variant: str, upstream) -> dict:
         mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER = True, "bordered"
     n = problem.timings["newton"]
     its = n["iterations"]
-    return {"variant": variant, "ndof": problem.fes.ndof, "iterations": its, "load_path_s": wall,
+    return {"variant": variant, "scene": scene.name, "ndof": problem.fes.ndof, "iterations": its,
+            "load_path_s": wall,
             "depth_um": invagination_depth(problem, scene)["invagination_depth_um"],
             "per_iteration_s": {k: n[k] / its for k in ("residual", "linearize", "factorize", "solve")},
             "seconds_per_iteration": wall / its, "fallbacks": n["fallbacks"], "steps": len(path.steps) - 1}
@@ -58,27 +64,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=1, help="alternating rounds (the best of each is kept)")
     args = parser.parse_args()
-    scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'])
-    res = run_scene(scene, StageCache(), progress=False)
+    upstream = {}
+    for path in (SCENE, FOLDED):
+        scene = load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]'])
+        upstream[scene.name] = (scene, run_scene(scene, StageCache(), progress=False))
+    plan = [(name, v) for name in upstream for v in (VARIANTS if name == "vfi_bean_hard_yolk" else FOLDED_VARIANTS)]
     best: dict = {}
     for _ in range(args.repeat):
-        for variant in VARIANTS:
-            row = run(variant, (scene, res))
-            if variant not in best or row["load_path_s"] < best[variant]["load_path_s"]:
-                best[variant] = row
-            print(f"{variant}: {row['load_path_s']:.1f} s", flush=True)
+        for name, variant in plan:
+            row = run(variant, upstream[name])
+            if (name, variant) not in best or row["load_path_s"] < best[(name, variant)]["load_path_s"]:
+                best[(name, variant)] = row
+            print(f"{name} {variant}: {row['load_path_s']:.1f} s", flush=True)
     rows = list(best.values())
-    base = best["umfpack"]
-    print(f"{'variant':>9} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} {'linearize':>10} "
-          f"{'factorize':>10} {'solve':>7} {'s/it':>6} {'path s':>7} {'speed-up':>8}")
+    print(f"{'scene':>18} {'variant':>10} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} "
+          f"{'linearize':>10} {'factorize':>10} {'solve':>7} {'s/it':>6} {'path s':>7} {'speed-up':>8}")
     for r in rows:
         p = r["per_iteration_s"]
-        print(f"{r['variant']:>9} {r['ndof']:>6} {r['iterations']:>4} {r['depth_um']:>10.6f} {p['residual']:>9.3f} "
-              f"{p['linearize']:>10.3f} {p['factorize']:>10.3f} {p['solve']:>7.3f} {r['seconds_per_iteration']:>6.3f} "
-              f"{r['load_path_s']:>7.1f} {base['load_path_s'] / r['load_path_s']:>8.2f}")
+        base = best[(r["scene"], "bordered")]  # the default solver of this scene's path
+        print(f"{r['scene']:>18} {r['variant']:>10} {r['ndof']:>6} {r['iterations']:>4} "
+              f"{r['depth_um']:>10.6f} {p['residual']:>9.3f} {p['linearize']:>10.3f} {p['factorize']:>10.3f} "
+              f"{p['solve']:>7.3f} {r['seconds_per_iteration']:>6.3f} {r['load_path_s']:>7.1f} "
+              f"{base['load_path_s'] / r['load_path_s']:>8.2f}")
     RESULTS.mkdir(exist_ok=True)
-    out = {"benchmark": "newton", "machine": platform.node(), "scene": "vfi_bean", "rows": rows,
-           "speed_up_load_path": base["load_path_s"] / best["bordered"]["load_path_s"],
+    hard = "vfi_bean_hard_yolk"
+    out = {"benchmark": "newton", "machine": platform.node(), "scenes": list(upstream), "rows": rows,
+           "speed_up_load_path": best[(hard, "umfpack")]["load_path_s"] / best[(hard, "bordered")]["load_path_s"],
            "goal_seconds_per_iteration": 0.15}
     (RESULTS / "newton.json").write_text(json.dumps(out, indent=1))
     print(f"wrote {RESULTS / 'newton.json'}")

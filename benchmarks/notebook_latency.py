@@ -1,14 +1,16 @@
 """Slider latency in a real browser, at the notebooks' own resolution (not the test suite's small one).
 
 JupyterLab on 127.0.0.1, Debian's chromium driven by Playwright (tests/browser.py does the driving),
-Run All on notebooks 01 (thickness slider: re-mesh and re-solve V3 at order 3, move the 3D view)
-and 03 (amplitude sliders: rescale precomputed unit displacements, redraw Fig. 2 and the 3D view).
+Run All on notebooks 01 (thickness slider: re-mesh and re-solve V3 at order 3, move the 3D view),
+03 (amplitude sliders: rescale precomputed unit displacements, redraw Fig. 2 and the 3D view) and
+06 (the VFI amplitude: one warm-started load increment from the nearest solved state, issue #11's
+goal <= 5 s).
 For each slider move: the seconds until the notebook's readout changes (the kernel's work and the
 round trip) and until the 3D view's picture changes in the page (vtk.js has the new geometry), and
 the kernel-side seconds the readout itself reports. Goals (the browser-workbench issue): amplitude
 <= 0.3 s in the kernel, thickness re-solve <= 1.5 s.
 
-    python benchmarks/notebook_latency.py      # table, benchmarks/results/notebook_latency.json
+    python benchmarks/notebook_latency.py [NOTEBOOK ...]   # table, benchmarks/results/notebook_latency.json
 """
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ MOVES = {
     "01_thickness_potential.ipynb": [("h [µm]", v) for v in ("20.0", "12.5", "10.0", "17.5")],
     "03_elementary_deformations.ipynb": [("alpha_el", v) for v in ("0.15", "0.05", "0.12")]
     + [("alpha_ben", v) for v in ("-0.03", "0.01", "0.04")],
+    # half a load step from solved states: one warm-started increment each (docs/theory.md §7.5)
+    "06_morphogenesis.ipynb": [("alpha_ac", v) for v in ("-0.065", "-0.055", "-0.045")],
 }
 
 
@@ -43,15 +47,21 @@ def kernel_seconds(readout: str) -> dict:
     return found
 
 
-def main():
+def main(names: list[str]):
     from playwright.sync_api import sync_playwright
-    rows = []
+    unknown = set(names) - set(MOVES)
+    if unknown:
+        raise SystemExit(f"unknown notebooks {sorted(unknown)}; known: {', '.join(MOVES)}")
+    plan = {name: MOVES[name] for name in (names or MOVES)}
+    path = RESULTS / "notebook_latency.json"
+    # the rows of the notebooks not run now are kept
+    rows = [r for r in json.loads(path.read_text())["rows"] if r["notebook"] not in plan] if path.exists() else []
     folder = Path(tempfile.mkdtemp(prefix="workbench-latency-"))
     lab = B.Lab(folder, small=False)
     try:
         with sync_playwright() as playwright:
             browser = B.launch_browser(playwright)
-            for name, moves in MOVES.items():
+            for name, moves in plan.items():
                 page = browser.new_page(viewport={"width": 1400, "height": 1000})
                 B.open_notebook(page, lab, name)
                 run_all_s = B.run_all(page, timeout_s=900)
@@ -77,6 +87,8 @@ def main():
     for name, moves in MOVES.items():
         for description in dict.fromkeys(d for d, _ in moves):
             rs = [r for r in rows if r["notebook"] == name and r["slider"] == description]
+            if not rs:  # not measured yet
+                continue
             kernel_key = "solve_and_view_s" if "solve_and_view_s" in rs[0] else "view_s"
 
             def median(values):
@@ -89,10 +101,9 @@ def main():
             print(f"{name:34s} {description:9s} {entry['moves']:5d} {entry['readout_median_s']:14.2f}s "
                   f"{entry['picture_median_s'] or float('nan'):14.2f}s {entry['kernel_median_s']:13.2f}s")
     RESULTS.mkdir(exist_ok=True)
-    path = RESULTS / "notebook_latency.json"
     path.write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
     print(f"wrote {path}")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -1,5 +1,5 @@
 """Stability report of the morphogenesis stage (issue 5): one row per case, converged or not,
-Newton iterations, the quantity of interest, wall time. Base case: geometries/vfi_bean.toml
+Newton iterations, the quantity of interest, wall time. Base case: geometries/vfi_bean_hard_yolk.toml
 (reduced VFI, SVK, contact, yolk volume) with 4 load steps; the default VFI load path's time and
 where it goes is the first row.
 
@@ -22,30 +22,33 @@ PROGRESS = "--quiet" not in sys.argv
 GEOMETRIES = HERE.parent / "geometries"
 
 BASE = ["mechanics.steps=4"]
+# the GBE bean at the moderate amplitudes and the paper's SVK (the scene's defaults before issue #11)
+GBE_MODERATE = ["amplitudes.alpha_theta=-0.2", "amplitudes.alpha_z=0.25", "mechanics.material='svk'",
+                "mechanics.penalty=0.0"]
 # stress cases: the default min_step (1/256) allows 8 halvings of 25 Newton iterations each; 1/32
 # stops a case that cannot converge in minutes. The Newton budget stays at 25: the first increment
 # from the undeformed state needs 14 iterations even at alpha_ac = -0.004 (the contact set settles;
 # measured), so a budget of 12-15 turned converging cases into failures.
 GUARD = ["mechanics.min_step=0.03125"]
 CASES = {
-    "default": [("vfi_bean default path (6 steps)", "vfi_bean", [])],
-    "locking": [(f"nu={nu} {form}", "vfi_bean", BASE + [f"mechanics.nu={nu}", f"mechanics.formulation='{form}'"])
+    "default": [("vfi_bean_hard_yolk default path (6 steps)", "vfi_bean_hard_yolk", [])],
+    "locking": [(f"nu={nu} {form}", "vfi_bean_hard_yolk", BASE + [f"mechanics.nu={nu}", f"mechanics.formulation='{form}'"])
                 for nu in (0.45, 0.49, 0.499) for form in ("displacement", "mixed")],
     # a stiff penalty may need more halvings while the contact set settles: min_step 1/64
-    "penalty": [(f"penalty {k:g} E/h", "vfi_bean", BASE + ["mechanics.min_step=0.015625", f"mechanics.penalty={k * 100 / 15}"])
+    "penalty": [(f"penalty {k:g} E/h", "vfi_bean_hard_yolk", BASE + ["mechanics.min_step=0.015625", f"mechanics.penalty={k * 100 / 15}"])
                 for k in (1, 10, 100, 1000, 10000)],
-    "inversion": [("alpha_ac -0.13 (det Fa -> 0.025)", "vfi_bean",
+    "inversion": [("alpha_ac -0.13 (det Fa -> 0.025)", "vfi_bean_hard_yolk",
                    ["amplitudes.alpha_ac=-0.13", "mechanics.steps=4", "mechanics.min_step=0.03"])],
-    "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean", BASE + GUARD + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
+    "materials": [(f"{mat} alpha_ac -0.035", "vfi_bean_hard_yolk", BASE + GUARD + [f"mechanics.material='{mat}'", "amplitudes.alpha_ac=-0.035"])
                   for mat in ("svk", "neo_hookean")],
-    "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean", BASE + GUARD + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],
+    "thin": [("thin bean h=4 (h/b=0.05)", "vfi_bean_hard_yolk", BASE + GUARD + ["geometry.h=4.0", "amplitudes.alpha_ac=-0.1"])],
     # the frame's poles: the openings moved from 0.95 a to 0.965 a (inner rim radius 13.6 -> 6.8 µm;
     # 0.97 a is the inner tip, refused), where the angle potential's gradient grows like 1/(distance
     # to the axis); and a thin slit ellipsoid (h/b = 0.05)
     "poles": [("gbe_ellipsoid poles at 0.965 a", "gbe_ellipsoid", BASE + GUARD + ["geometry.pole_cut=0.965"]),
               ("vfi_ellipsoid thin h=3.75 (h/b=0.05)", "vfi_ellipsoid", BASE + GUARD + ["geometry.h=3.75"])],
     "ellipsoid": [("vfi_ellipsoid full form", "vfi_ellipsoid", BASE),
-                  ("gbe_bean reduced", "gbe_bean", BASE),
+                  ("gbe_bean reduced", "gbe_bean", GBE_MODERATE + BASE),
                   ("gbe_ellipsoid full form", "gbe_ellipsoid", BASE)],
 }
 

@@ -389,12 +389,16 @@ MORPHOGENESIS = [
 
 Allena & Aubry (2011), Sect. 5 (docs/theory.md §7): an active strain Fa (here the reduced VFI form
 Fa = I + chi alpha_ac V3 V1(x)V1 on the ventral side) drives a nonlinear SVK shell, F = Fm Fa, in
-frictionless contact with the vitelline membrane and around a yolk of constant volume. The
-amplitude is ramped in load steps (Newton, automatic cut-back).
+frictionless contact with the vitelline membrane and around the yolk. The amplitude is ramped in
+load steps (Newton, automatic cut-back). The scene (`geometries/vfi_bean.toml`) is the top of the
+biological range, 60 % apical shortening, with a slightly compressible yolk (K = 10 Pa): the
+paper's hard yolk stops the furrow at 0.15 h (docs/theory.md §7.4), this one lets it fold.
 
 1. Run the load path and read its per-step record.
-2. Scrub through the converged steps with a slider (nothing is re-solved).
-3. Change the amplitude or the thickness: the mechanics re-runs from the cached potentials."""),
+2. The furrow's cross-section, drawn to scale.
+3. Scrub through the converged steps with a slider (nothing is re-solved).
+4. Change the amplitude (solved from the nearest solved state: a warm start) or the thickness
+   (a new mesh: the mechanics re-runs from the cached or new potentials)."""),
     new_code_cell("""import os, tempfile, time
 from pathlib import Path
 import numpy as np
@@ -407,11 +411,15 @@ from workbench import load_scene
 from workbench.pipeline import run_scene, CACHE
 from workbench.cli import table
 from workbench.live import ShellView
+from workbench.morphogenesis import LivePath
 from workbench import viz
 
+# the test suite runs this notebook with WORKBENCH_NOTEBOOK_SMALL=1: half the amplitude, in the
+# scene's own increments (the same states as the first half of the scene's path)
 SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
-base = ["mechanics.steps=2"] if SMALL else []
-scene = load_scene(Path("..") / "geometries" / "vfi_bean.toml", base)
+base = ["mechanics.steps=4", "amplitudes.alpha_ac=-0.04"] if SMALL else []
+SCENE_FILE = Path("..") / "geometries" / "vfi_bean.toml"
+scene = load_scene(SCENE_FILE, base)
 
 # the load path reports each converged step here, in the notebook (not as a stderr stream)
 bar = widgets.FloatProgress(value=0.0, min=0.0, max=1.0, description="load")
@@ -426,24 +434,41 @@ results = run_scene(scene, progress=show_progress)
 summary = results.summary()
 print(table(summary))"""),
     new_code_cell("""steps = summary["steps"]
+h = scene.geometry.h
 fig, axes = plt.subplots(1, 3, figsize=(12, 3))
-load = [s["load"] for s in steps]
-axes[0].plot(load, [s["invagination_depth_um"] for s in steps], "o-"); axes[0].set_ylabel("invagination depth [µm]")
-axes[1].plot(load, [s["yolk_pressure_Pa"] for s in steps], "o-"); axes[1].set_ylabel("yolk pressure [Pa]")
-axes[2].plot(load, [s["newton_iterations"] for s in steps], "o-"); axes[2].set_ylabel("Newton iterations")
+shortening = [-100 * s["amplitudes"]["alpha_ac"] * h / 2 for s in steps]
+axes[0].plot(shortening, [s["invagination_depth_um"] / h for s in steps], "o-"); axes[0].set_ylabel("invagination depth / h")
+axes[1].plot(shortening, [100 * s["volume_rel_error"] for s in steps], "o-"); axes[1].set_ylabel("yolk |dV|/V0 [%]")
+axes[2].plot(shortening, [s["newton_iterations"] for s in steps], "o-"); axes[2].set_ylabel("Newton iterations")
 for ax in axes:
-    ax.set_xlabel("load factor"); ax.grid(alpha=0.3)
-fig.suptitle(f"{scene.name}: alpha_ac = {scene.amplitude('alpha_ac'):g} /µm, h = {scene.geometry.h:g} µm", fontsize=9)
+    ax.set_xlabel("apical shortening -alpha_ac h/2 [%]"); ax.grid(alpha=0.3)
+fig.suptitle(f"{scene.name}: alpha_ac = {scene.amplitude('alpha_ac'):g} /µm, h = {h:g} µm, "
+             f"yolk K = {scene.mechanics.yolk_bulk_modulus:g} Pa", fontsize=9)
 out = Path(tempfile.mkdtemp())
 fig.savefig(out / "record.png", dpi=90, bbox_inches="tight"); plt.close(fig)
 display(Image(filename=str(out / "record.png")))"""),
+    new_markdown_cell("""## The furrow in the cross-section, to scale
+The apical (outer) and basal (inner) curves of the section z = center_z over 90 degrees about the
+ventral midline, before (dashed) and after the load path: equal axes in µm, nothing magnified."""),
+    new_code_cell("""m = results.morphogenesis
+fig, ax = plt.subplots(figsize=(6, 4.5))
+for side, colour in (("apical", "C0"), ("basal", "C1")):
+    rows = [r for r in m.profile if r["side"] == side]
+    ax.plot([r["y"] for r in rows], [r["x"] for r in rows], "--", color=colour, lw=1, label=f"{side}, reference")
+    ax.plot([r["y_deformed"] for r in rows], [r["x_deformed"] for r in rows], "-", color=colour, lw=2,
+            label=f"{side}, deformed")
+ax.set_aspect("equal"); ax.set_xlabel("y [µm]"); ax.set_ylabel("x [µm] (ventral down)"); ax.grid(alpha=0.3)
+ax.legend(fontsize=7, loc="upper right")
+ax.set_title(f"z = {scene.active.center_z:g} µm: depth {summary['invagination_depth_um']:.2f} µm "
+             f"({summary['invagination_depth_over_h']:.2f} h)", fontsize=9)
+fig.savefig(out / "section.png", dpi=90, bbox_inches="tight"); plt.close(fig)
+display(Image(filename=str(out / "section.png")))"""),
     new_markdown_cell("""## Scrub through the load path, in 3D
 The slider restores a converged state (a stored coefficient vector) and moves the 3D view: the
-shell deformed by u (magnified five times), coloured by |u|, det F or the active-strain indicator;
-the default cut z = 0 shows the furrow's cross-section."""),
-    new_code_cell("""m = results.morphogenesis
-states = m.path.states
-MAGNIFICATION = 5.0
+shell deformed by u (to scale), coloured by |u|, det F or the active-strain indicator; the default
+cut z = 0 shows the furrow's cross-section."""),
+    new_code_cell("""states = m.path.states
+MAGNIFICATION = 1.0  # the furrow is a fold of the order of h: drawn to scale
 
 def state_grid(morph):
     return viz.to_pyvista(morph.problem.mesh, viz.morphogenesis_fields(morph), subdivision=1)
@@ -469,10 +494,11 @@ step.value = len(states) - 1
 assert dict(CACHE.computed) == computed  # scrubbing solves nothing
 widgets.VBox([step, view.widget])"""),
     new_markdown_cell("""## Amplitude and thickness
-Changing alpha_ac re-runs the load path on the cached mesh and V3 (the bar shows its steps);
-changing h re-meshes and re-solves V3 once per new value (then it is cached too). A value already
-solved is not solved again."""),
-    new_code_cell("""alpha = widgets.FloatSlider(value=scene.amplitude("alpha_ac"), min=-0.035, max=0.0, step=0.005,
+A new alpha_ac is solved from the nearest state already solved (`LivePath`: a warm start, in
+increments no longer than the scene's load step), not from the reference configuration: one
+increment for one slider step. A new h re-meshes and re-solves V3 and the load path once per value
+(then it is cached too). A value already solved is not solved again."""),
+    new_code_cell("""alpha = widgets.FloatSlider(value=scene.amplitude("alpha_ac"), min=-0.08, max=0.0, step=0.005,
                             readout_format=".3f", description="alpha_ac", continuous_update=False)
 thickness = widgets.FloatSlider(value=scene.geometry.h, min=10.0, max=20.0, step=2.5, readout_format=".1f",
                                 description="h [µm]", continuous_update=False)
@@ -480,51 +506,72 @@ rerun_bar = widgets.FloatProgress(value=0.0, min=0.0, max=1.0, description="load
 report = widgets.HTML()
 report.add_class("wb-readout")
 solved = {}
+live = {scene.geometry.h: LivePath(results)}  # one warm-start path per thickness (per mesh)
 
 def key():
     # the slider's value on its step grid: -0.020000000000000004 and -0.02 are one value
     return round(alpha.value, 3), round(thickness.value, 1)
 
+def fields_of(grid):
+    return {k: np.asarray(grid.point_data[k]).copy() for k in ("u", "det_F")}
+
 def rerun(change=None):
     a, h = key()
+    title = f"{scene.name}: alpha_ac = {a:.3f} /µm, h = {h:.1f} µm"
     if (a, h) in solved:
         text, shown = solved[(a, h)]
-        if shown is not None and shown["u"].shape[0] == view.grid.n_points:
-            view.title = f"{scene.name}: alpha_ac = {a:.3f} /µm, h = {h:.1f} µm"
+        if shown["u"].shape[0] == view.grid.n_points:
+            view.title = title
             view.set_displacement(shown["u"], fields=shown)
         report.value = text + " (already solved)"
         return
     t0 = time.perf_counter()
-    s = load_scene(Path("..") / "geometries" / "vfi_bean.toml", base + [f"amplitudes.alpha_ac={a}", f"geometry.h={h}"])
+    s = load_scene(SCENE_FILE, base + [f"amplitudes.alpha_ac={a}", f"geometry.h={h}"])
     rerun_bar.value = 0.0
-    r = run_scene(s, progress=lambda fraction, text: setattr(rerun_bar, "value", fraction))
+    if h in live:  # the same mesh: from the nearest solved state
+        answer = live[h].solve(s, progress=lambda fraction, text: setattr(rerun_bar, "value", fraction))
+        record, morph = answer.record, live[h].morphogenesis
+        how = ("a state of the load path above" if answer.path is None else
+               f"from alpha_ac = {answer.start_amplitudes['alpha_ac']:+.3f} in {answer.increments} increment(s), "
+               f"{sum(st['newton_iterations'] for st in answer.path.steps)} Newton its")
+    else:  # a new thickness: a new mesh and a load path from the reference configuration
+        r = run_scene(s, progress=lambda fraction, text: setattr(rerun_bar, "value", fraction))
+        live[h] = LivePath(r)
+        record, morph = r.summary()["steps"][-1], r.morphogenesis
+        how = f"a new load path ({len(r.morphogenesis.steps) - 1} steps)"
+    solve_s = time.perf_counter() - t0
     rerun_bar.value = 1.0
-    d = r.summary()
-    fresh = state_grid(r.morphogenesis)
+    fresh = state_grid(morph)
     if fresh.n_points == view.grid.n_points:  # the same mesh: move the view in place
-        view.title = f"{s.name}: alpha_ac = {a:.3f} /µm, h = {h:.1f} µm"
+        view.title = title
         view.set_displacement(fresh.point_data["u"], fields={k: fresh.point_data[k] for k in ("u", "det_F")})
     else:  # a new thickness, a new mesh
-        view.set_grid(fresh, title=f"{s.name}: alpha_ac = {a:.3f} /µm, h = {h:.1f} µm")
-    text = (f"alpha_ac = {a:+.3f} /µm, h = {h:.1f} µm: depth {d['invagination_depth_um']:.3f} µm, "
-            f"yolk pressure {d['yolk_pressure_Pa']:.3f} Pa, V3 cached: {d['cached'].get('thickness_potential')}")
-    solved[(a, h)] = (text, {k: np.asarray(fresh.point_data[k]) for k in ("u", "det_F")})
-    report.value = text + f", {time.perf_counter() - t0:.1f} s"
+        view.set_grid(fresh, title=title)
+    text = (f"alpha_ac = {a:+.3f} /µm, h = {h:.1f} µm: depth {record['invagination_depth_um']:.3f} µm "
+            f"({record['invagination_depth_um'] / h:.2f} h), yolk |dV|/V0 {100 * record['volume_rel_error']:.2f} %; {how}")
+    solved[(a, h)] = (text, fields_of(fresh))
+    report.value = text + f"; solve {solve_s:.2f} s, with the 3D update {time.perf_counter() - t0:.2f} s"
 
 solved[key()] = (f"alpha_ac = {key()[0]:+.3f} /µm, h = {key()[1]:.1f} µm: depth {summary['invagination_depth_um']:.3f} µm "
-                 f"(the run above)", {k: np.asarray(grid.point_data[k]).copy() for k in ("u", "det_F")})
+                 f"(the run above)", fields_of(grid))
 for w in (alpha, thickness):
     w.observe(rerun, names="value")
 solved_before = CACHE.computed["thickness_potential"]
-alpha.value = -0.02
-assert CACHE.computed["thickness_potential"] == solved_before  # the amplitude re-used V3
 runs = CACHE.computed["morphogenesis"]
-alpha.value = -0.020000000000000004  # a value the slider snaps to: no second solve
-assert CACHE.computed["morphogenesis"] == runs
+alpha.value = round(scene.amplitude("alpha_ac") + 0.005, 3)  # one slider step back: one warm increment
+assert CACHE.computed["thickness_potential"] == solved_before  # the amplitude re-used V3
+assert CACHE.computed["morphogenesis"] == runs  # and the load path: a warm start, not a new path
+warm = dict(live[scene.geometry.h].records[-1])
+known = len(live[scene.geometry.h].states)
+alpha.value = alpha.value + 1e-12  # the same value on the slider's grid: no second solve
+assert len(live[scene.geometry.h].states) == known
 widgets.VBox([alpha, thickness, rerun_bar, report, view.widget])"""),
     new_code_cell("""import json
 check = {"depth_um": summary["invagination_depth_um"], "max_volume_rel_error": summary["max_volume_rel_error"],
-         "min_det_F": summary["min_det_F"], "steps": len(summary["steps"]) - 1}
+         "yolk_pressure_Pa": summary["yolk_pressure_Pa"], "min_det_F": summary["min_det_F"],
+         "steps": len(summary["steps"]) - 1, "alpha_ac": scene.amplitude("alpha_ac"),
+         "warm_alpha_ac": warm["amplitudes"]["alpha_ac"], "warm_depth_um": warm["invagination_depth_um"],
+         "warm_newton": warm["newton_iterations"]}
 print("WORKBENCH_CHECK " + json.dumps(check))""")
 ]
 

@@ -80,8 +80,9 @@ def test_inverting_active_strain_stops_with_the_step_and_a_loadable_state(tmp_pa
 @pytest.fixture(scope="module")
 def vfi_bean():
     from workbench.pipeline import StageCache, run_scene
-    # two load steps: the same equilibrium as six (frictionless, elastic), a third less time
-    scene = load_scene(GEOMETRIES / "vfi_bean.toml", ["mechanics.steps=2"])
+    # the paper's model (a hard yolk) at its moderate amplitude; two load steps: the same
+    # equilibrium as six (frictionless, elastic), a third less time
+    scene = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2"])
     return run_scene(scene, cache=StageCache(), progress=False)
 
 
@@ -107,6 +108,20 @@ def test_no_point_beyond_the_membrane_by_more_than_the_tolerance(vfi_bean):
     for s in m.steps:
         assert s["max_penetration_um"] <= tol
     assert m.steps[-1]["contact_fraction"] > 0.5  # most of the shell is pressed on the membrane
+
+
+def test_a_penetration_beyond_the_tolerance_is_warned(vfi_bean):
+    """The run's warnings name the penetration and the penalty when the shell goes further beyond
+    the membrane than mechanics.contact_tolerance; at the scene's own tolerance (held, test above)
+    they say nothing of it."""
+    import dataclasses
+
+    m = vfi_bean.morphogenesis
+    assert not any("vitelline membrane" in w for w in m.warnings())
+    deepest = max(s["max_penetration_um"] for s in m.steps)
+    strict = dataclasses.replace(m, problem=dataclasses.replace(m.problem, contact_tolerance=deepest / 2))
+    (warning,) = [w for w in strict.warnings() if "vitelline membrane" in w]
+    assert f"{deepest:.3g} µm beyond" in warning and "raise mechanics.penalty" in warning
 
 
 def test_newton_converges_superlinearly_near_the_solution(vfi_bean):
@@ -168,14 +183,13 @@ def test_gbe_amplitude_below_minus_one_is_refused():
 
 @pytest.mark.slow
 def test_invagination_depth_converges_under_refinement():
-    """The default VFI bean's depth at P3 on the scene mesh (2 524 tets, 45 451 dofs) and at P2 after
-    one uniform refinement (20 192 tets, 100 981 dofs) agree to two digits (measured 0.7167 and
-    0.7138 µm, 0.4 %); the default P2 scene mesh is 9 % low (0.6485), a fast preview.
-    benchmarks/morphogenesis_convergence.py prints the table (~13 min)."""
+    """The hard-yolk VFI bean's depth at P3 on the scene mesh (2 524 tets, 45 451 dofs) and at P2
+    after one uniform refinement (20 192 tets, 100 981 dofs) agree to two digits (measured 0.7167
+    and 0.7138 µm, 0.4 %); the P2 scene mesh is 9 % low (0.6485), a fast preview (~13 min)."""
     from workbench.pipeline import StageCache, run_scene
     depths = []
     for overrides in (["order=3", "mechanics.order=3"], ["mesh.refinements=1"]):
-        scene = load_scene(GEOMETRIES / "vfi_bean.toml", overrides)
+        scene = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", overrides)
         depths.append(run_scene(scene, cache=StageCache(), progress=False).summary()["invagination_depth_um"])
     assert abs(depths[1] - depths[0]) < 0.01 * abs(depths[1])  # two digits: 0.71 µm
 
@@ -345,6 +359,53 @@ def test_a_state_of_another_path_is_refused(vfi_bean):
         solve_load_path(m.problem, progress=False, start=State(vector=state.vector[:10], load=0.5, amplitudes={}))
 
 
+def test_a_warm_start_reaches_the_cold_paths_state(vfi_bean):
+    """LivePath (the amplitude slider's solve) with the path's end state forgotten: alpha_ac = -0.03
+    is reached from the step-1 state (-0.015) in one increment, with the secant predictor from the
+    state behind it (alpha_ac = 0), and is the cold path's end state to the Newton tolerance
+    (|du.r| < 1e-16 E|Omega|: ~1e-8 relative in the vector; 1e-6 allowed as above). A value on
+    the path is answered from the stored state without a solve."""
+    from workbench.morphogenesis import LivePath, invagination_depth
+
+    m = vfi_bean.morphogenesis
+    end = m.states[-1]
+    live = LivePath(vfi_bean)
+    live.states, live.records = live.states[:-1], live.records[:-1]  # as if the path had stopped at step 1
+    try:
+        answer = live.solve(vfi_bean.scene)
+        assert answer.increments == 1 and answer.start_amplitudes["alpha_ac"] == pytest.approx(-0.015)
+        assert answer.state.amplitudes["alpha_ac"] == vfi_bean.scene.amplitude("alpha_ac")
+        difference = np.linalg.norm(answer.state.vector - end.vector)
+        assert difference < 1e-6 * np.linalg.norm(end.vector)
+        assert answer.record["invagination_depth_um"] == pytest.approx(m.steps[-1]["invagination_depth_um"], rel=1e-6)
+        # the predictor: the first Newton iterate starts on the secant, not at the step-1 state
+        assert answer.path.steps[-1]["newton_iterations"] <= m.steps[-1]["newton_iterations"]
+        # solved now: asked again, no increment, and the workspace holds that state
+        m.problem.restore(m.states[0])
+        again = live.solve(vfi_bean.scene)
+        assert again.increments == 0 and again.path is None
+        assert np.array_equal(m.problem.w.vec.FV().NumPy(), answer.state.vector)
+        assert invagination_depth(m.problem, vfi_bean.scene)["invagination_depth_um"] == pytest.approx(
+            answer.record["invagination_depth_um"], rel=1e-12)
+    finally:
+        m.problem.restore(end)
+    # the base path's own record is untouched: a warm start has its own targets and origin
+    assert m.problem.targets == {"alpha_ac": -0.03, "alpha_ab": 0.0} and m.problem.origin == {}
+
+
+def test_a_warm_start_refuses_a_scene_that_changes_more_than_amplitudes(vfi_bean):
+    from workbench.morphogenesis import LivePath
+
+    live = LivePath(vfi_bean)
+    thicker = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", "geometry.h=12.5"])
+    with pytest.raises(ValueError, match=r"geometry.h = 15.0 -> 12.5.*not only the amplitudes"):
+        live.solve(thicker)
+    softer = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", "mechanics.E=200"])
+    with pytest.raises(ValueError, match=r"mechanics.E = 100.0 -> 200.0"):
+        live.solve(softer)
+    assert len(live.states) == len(vfi_bean.morphogenesis.states)  # nothing was solved
+
+
 def test_every_reported_output_is_a_deformation(vfi_bean):
     """Rigid translation: with contact the closed membrane holds the body (most of the outer
     surface touches it, test above; the depth is measured against the fixed membrane), and without
@@ -404,14 +465,35 @@ def test_the_bean_spin_about_its_axis_is_pinned(vfi_bean):
 
 
 @pytest.mark.slow
-def test_the_folded_scene_folds_the_furrow_one_thickness_deep():
-    """geometries/vfi_bean_folded.toml (60 % apical shortening, contact, yolk K = 10 Pa): the
+def test_the_default_gbe_scene_doubles_the_band():
+    """geometries/gbe_bean.toml (alpha_z = 1, alpha_theta = -0.5, neo-Hookean, contact, hard yolk):
+    reaches alpha_z = 1 with the published tip (benchmarks/results/germband.json, curve
+    neo_hookean, the same path) to 1e-5, the yolk volume held, no element near inverting and the
+    shell within the contact tolerance of the membrane (its raised penalty). ~3 min."""
+    import json
+
+    from workbench.pipeline import StageCache, run_scene
+    scene = load_scene(GEOMETRIES / "gbe_bean.toml")
+    res = run_scene(scene, cache=StageCache(), progress=False)
+    summary = res.summary()
+    assert summary["completed"] and summary["steps"][-1]["amplitudes"]["alpha_z"] == 1.0
+    published = json.loads((GEOMETRIES.parent / "benchmarks/results/germband.json").read_text())
+    (curve,) = [c for c in published["curves"] if c["curve"] == "neo_hookean"]
+    assert summary["posterior_tip_shift_um"] == pytest.approx(curve["rows"][-1]["tip_shift_um"], rel=1e-5)
+    assert summary["max_volume_rel_error"] < 1e-8 and summary["min_det_F"] > 0.5
+    assert summary["max_penetration_um"] <= res.morphogenesis.problem.contact_tolerance
+    assert not res.morphogenesis.warnings()
+
+
+@pytest.mark.slow
+def test_the_default_scene_folds_the_furrow_one_thickness_deep():
+    """geometries/vfi_bean.toml (60 % apical shortening, contact, yolk K = 10 Pa): the
     published 1.29 h (19.3 µm; benchmarks/results/furrow.json, curve K = 10 Pa, the same path)
     to 1 % (the same mesh and steps: only the Newton tolerance's and the thread order's rounding
     differ), every state stable and uninverted, the yolk's volume change -p/K (~5 %). ~70 s."""
     from workbench.pipeline import StageCache, run_scene
     from workbench.stability import constrained_eigenvalues
-    scene = load_scene(GEOMETRIES / "vfi_bean_folded.toml")
+    scene = load_scene(GEOMETRIES / "vfi_bean.toml")
     res = run_scene(scene, cache=StageCache(), progress=False)
     summary = res.summary()
     assert summary["completed"]

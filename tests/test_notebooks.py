@@ -203,24 +203,39 @@ def test_05_sweeps(execute):
         assert drift == pytest.approx(closed_form, rel=0.01 if kappa_h <= 0.5 else 0.15)
 
 
+def _furrow_curve(label: str) -> dict:
+    """{alpha_ac: row} of a curve of benchmarks/results/furrow.json."""
+    curves = json.loads((NOTEBOOKS.parent / "benchmarks/results/furrow.json").read_text())["curves"]
+    (curve,) = [c for c in curves if c["curve"] == label]
+    return {round(r["alpha_ac"], 6): r for r in curve["rows"]}
+
+
 @pytest.mark.browser
 def test_06_morphogenesis(execute):
     run = execute("06_morphogenesis.ipynb")
     check, images = run.check, run.images
     assert images
-    # the default VFI path in 2 steps ends at the same equilibrium as in 6 (frictionless, elastic):
-    # benchmarks/results/morphogenesis_convergence.txt, P2 scene mesh: 0.6485 µm
-    assert check["steps"] == 2
-    assert check["depth_um"] == pytest.approx(0.6485, rel=0.01)
-    assert check["max_volume_rel_error"] < 1e-8 and 0 < check["min_det_F"] < 1
+    # the small settings: the scene (contact, yolk K = 10 Pa) to alpha_ac = -0.04 in 4 steps, the
+    # same increments as the first half of the furrow benchmark's K = 10 Pa curve on the same mesh:
+    # the same states (Newton to 1e-16 E|Omega|; 1e-4 allows for the thread order's rounding)
+    curve = _furrow_curve("svk contact+yolk K=10 Pa")
+    assert check["steps"] == 4 and check["alpha_ac"] == -0.04
+    assert check["depth_um"] == pytest.approx(curve[-0.04]["depth_um"], rel=1e-4)
+    assert check["yolk_pressure_Pa"] == pytest.approx(curve[-0.04]["yolk_pressure_Pa"], rel=1e-4)
+    # a compressible yolk: |dV|/V0 = p/K, exactly (the constraint is linear in the multiplier)
+    assert check["max_volume_rel_error"] == pytest.approx(check["yolk_pressure_Pa"] / 10.0, rel=1e-6)
+    assert 0 < check["min_det_F"] < 1
+    # one slider step back, warm-started: an equilibrium between its neighbours on the curve (the
+    # depth grows with |alpha_ac| along the path), in one increment from the secant predictor
+    assert check["warm_alpha_ac"] == pytest.approx(-0.035, abs=1e-12)
+    assert curve[-0.03]["depth_um"] < check["warm_depth_um"] < curve[-0.04]["depth_um"]
     if run.page is not None:
         # back to the scene's own amplitude: solved already (the run above), so the readout says so
-        # and the 3D view shows that state again without a solve; a new value costs a load path
-        # (the notebook's own cell re-solves at -0.02: about 35 s at these settings)
-        rows = move_slider(run, "06_morphogenesis", "alpha_ac", ["-0.030"], timeout_s=300)
-        assert "alpha_ac = -0.030" in rows[0]["readout"] and "(already solved)" in rows[0]["readout"]
+        # and the 3D view shows that state again without a solve; then a new value, warm-started
+        rows = move_slider(run, "06_morphogenesis", "alpha_ac", ["-0.040", "-0.045"], timeout_s=300)
+        assert "alpha_ac = -0.040" in rows[0]["readout"] and "(already solved)" in rows[0]["readout"]
         assert rows[0]["picture_s"] is not None, rows
-
+        assert "alpha_ac = -0.045" in rows[1]["readout"] and "from alpha_ac = -0.040 in 1 increment" in rows[1]["readout"]
 
 
 @pytest.mark.browser

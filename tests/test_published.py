@@ -132,6 +132,22 @@ def test_sweep_benchmark(name, tmp_path):
 # morphogenesis: benchmarks/results/morphogenesis_convergence.json and stability.json
 
 
+def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
+    """README's accuracy paragraph, read back from morphogenesis_convergence.json: the folded furrow
+    at P2 / P3 / one refinement (P3 within 5 % of the refined mesh, the P2 preview not), the
+    hard-yolk furrow, the P3 level on the regenerated mesh."""
+    rows = {(r["scene"], r["discretization"]): r for r in published("morphogenesis_convergence")}
+    folded = [rows[("vfi_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
+    assert [round(r["qoi"], 1) for r in folded] == [19.3, 26.6, 25.6]
+    assert folded[1]["rel_diff_to_refined"] < 0.05 < folded[0]["rel_diff_to_refined"]
+    assert round(folded[1]["rel_diff_to_refined"], 3) == 0.037
+    assert [r["ne"] for r in folded] == [2524, 5466, 20192] and all(r["completed"] for r in folded)
+    hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
+    assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714]
+    gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
+    assert [round(r["qoi"], 2) for r in gbe] == [5.50, 5.48, 5.48] and gbe[0]["rel_diff_to_refined"] < 0.005
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("row", published("morphogenesis_convergence"), ids=lambda r: f"{r['scene']} {r['discretization']}")
 def test_morphogenesis_convergence_row(row):
@@ -268,6 +284,40 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     contact = _furrow_curve("svk contact")
     assert contact["stopped"].startswith("limit point")
     assert round(contact["max_depth_over_h"], 1) == 1.8
+
+
+def _germband_curve(label):
+    return next(c for c in published("germband")["curves"] if c["curve"] == label)
+
+
+def test_readme_germband_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.4's germ-band numbers, read back from germband.json: SVK stops
+    short of alpha_z = 1 with its lowest eigenvalue falling to 0 (a limit point), neo-Hookean
+    reaches it with every state stable, the posterior tip shifted 34 µm (6.6 % EL) towards the pole."""
+    svk = _germband_curve("svk")
+    assert svk["stopped"].startswith("limit point") and svk["end_alpha_z"] < 1.0
+    neo = _germband_curve("neo_hookean")
+    assert neo["stopped"] == "completed" and neo["end_alpha_z"] == pytest.approx(1.0, rel=1e-12)
+    assert all(r["lowest_h2_over_E"] > 0 for r in neo["rows"])
+    last = neo["rows"][-1]
+    assert round(last["tip_shift_um"]) == -34 and round(last["tip_shift_percent_el"], 1) == -6.6
+    assert round(last["tip_percent_el"], 1) == 5.5 and round(neo["rows"][0]["tip_percent_el"], 1) == 12.1
+    assert f"{max(r['lowest_h2_over_E'] for r in svk['rows'][1:]):.1e}" == "6.6e-03"
+    assert f"{svk['rows'][-1]['lowest_h2_over_E']:.1e}" == "3.0e-03" and svk["end_alpha_z"] == pytest.approx(0.975)
+    assert "alpha_z ~1.02" in svk["stopped"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", [c["curve"] for c in published("germband")["curves"]])
+def test_germband_benchmark_curve(label):
+    """A curve of benchmarks/germband.py recomputed: the same path to the Newton tolerance."""
+    bench = benchmark("germband")
+    row = _germband_curve(label)
+    new = bench.run_curve(label, bench.CURVES[label], StageCache())
+    assert [r["load"] for r in new["rows"]] == pytest.approx([r["load"] for r in row["rows"]], rel=1e-12)
+    assert [r["tip_shift_um"] for r in new["rows"]] == pytest.approx([r["tip_shift_um"] for r in row["rows"]],
+                                                                      rel=1e-5, abs=1e-6)
+    assert new["stopped"] == row["stopped"]
 
 
 @pytest.mark.slow

@@ -97,11 +97,6 @@ class ActiveStrain:
         for name, p in self.parameters.items():
             p.Set(float(values.get(name, 0.0)))
 
-    def set_load(self, load: float, targets: Mapping[str, float]) -> None:
-        """Amplitudes = load * ``targets`` (one load step or slider position; an amplitude without
-        a target stays 0)."""
-        self.set_amplitudes({name: load * targets.get(name, 0.0) for name in self.parameters})
-
     def amplitudes(self) -> dict:
         return {name: p.Get() for name, p in self.parameters.items()}
 

@@ -264,6 +264,11 @@ def write_shell(results, out: Path) -> list:
     return written
 
 
+# the morphogenesis frames are drawn to scale when the end state's depth or tip travel is at least
+# this fraction of h (a quarter of the thickness is plain in a cross-section of the whole embryo)
+TO_SCALE_FROM = 0.25
+
+
 def write_morphogenesis(results, out: Path) -> list:
     """The load path as a ParaView series (steps/<scene>.pvd), PNG frames of the cross-section
     (``viz.png``),
@@ -280,10 +285,14 @@ def write_morphogenesis(results, out: Path) -> list:
     count = min(len(states), max(scene.mechanics.frames, 1))
     picks = sorted({round(i * (len(states) - 1) / max(count - 1, 1)) for i in range(count)})
     z_cut = scene.active.center_z
+    # to scale once the furrow (or the tip's travel) is a visible part of the thickness; a shallow
+    # one is magnified 5x, and the title says so
+    travel = max(abs(m.steps[-1].get(k, 0.0)) for k in ("invagination_depth_um", "posterior_tip_shift_um"))
+    scale = 1.0 if travel >= TO_SCALE_FROM * scene.geometry.h else 5.0
     for k in picks if scene.viz.png else []:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
-        render_state(m, png, z_cut=z_cut, scale=5.0,
+        render_state(m, png, z_cut=z_cut, scale=scale,
                      title=f"{scene.name}: load {states[k].load:.3f}")  # render_state adds the cut and scale
         written.append(png)
     m.problem.restore(states[-1])

@@ -33,6 +33,7 @@ import json
 import math
 import sys
 import time
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
@@ -204,6 +205,8 @@ class Problem:
     normal: "CoefficientFunction | None" = None  # n0 of the frames, for the tangential flow field
     yolk_compliance: "Any" = None  # the Parameter 1/K of a compressible yolk (0: hard)
     timings: dict = field(default_factory=dict)
+    # the amplitudes at load 0: none (the reference configuration) or a warm start's (:meth:`warm_start`)
+    origin: dict = field(default_factory=dict)
 
     @property
     def displacement(self):
@@ -217,8 +220,28 @@ class Problem:
         self.w.vec.FV().NumPy()[:] = state.vector
         self.active.set_amplitudes(state.amplitudes)
 
+    def amplitudes_at(self, load: float) -> dict:
+        """The amplitudes at ``load``: straight from ``origin`` (load 0) to ``targets`` (load 1)."""
+        return {name: (1.0 - load) * self.origin.get(name, 0.0) + load * self.targets.get(name, 0.0)
+                for name in self.active.parameters}
+
     def set_load(self, load: float) -> None:
-        self.active.set_load(load, self.targets)
+        self.active.set_amplitudes(self.amplitudes_at(load))
+
+    def warm_start(self, targets: Mapping[str, float], start: State) -> tuple["Problem", State]:
+        """The same workspace (discretization, constraints, ``w``) with its own path: from the
+        converged ``start``'s amplitudes (load 0) straight to ``targets`` (load 1), so that an
+        amplitude change continues from a solved state instead of from the reference
+        configuration. Returns the problem and ``start`` as its load-0 state."""
+        unknown = set(targets) - set(self.active.parameters)
+        if unknown:
+            raise KeyError(f"amplitudes {sorted(unknown)} are not those of this active strain "
+                           f"({', '.join(self.active.parameters)})")
+        if start.vector.shape != (self.fes.ndof,):
+            raise MechanicsError(f"the state to start from has {start.vector.shape[0]} values; this problem has "
+                                 f"{self.fes.ndof} dofs (another mesh, order or set of constraints)")
+        problem = dataclasses.replace(self, targets=dict(targets), origin=dict(start.amplitudes), timings={})
+        return problem, State(vector=start.vector, load=0.0, amplitudes=start.amplitudes)
 
     def set_yolk_bulk_modulus(self, modulus: float) -> None:
         """K of the compressible yolk in Pa (math.inf: the hard constraint); the next solve uses it."""
@@ -633,14 +656,15 @@ def measure(problem) -> dict:
 
 
 def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None,
-                    start: State | None = None) -> LoadPath:
-    """Ramp the amplitudes from 0 to their end values in ``steps`` equal increments (the scene's
-    mechanics.steps by default); a failed increment (no Newton convergence, a non-finite
+                    start: State | None = None, behind: State | None = None) -> LoadPath:
+    """Ramp the amplitudes from 0 (or a warm start's origin) to the targets in ``steps`` equal
+    increments (the scene's mechanics.steps by default); a failed increment (no Newton convergence, a non-finite
     residual, det F <= 0) is halved from the last converged state, down to mechanics.min_step.
     ``extra(problem) -> dict`` adds quantities to each step's record. ``start`` (a converged
     :class:`State` of this problem's path, e.g. ``load_state`` of a failed run's last_converged.npz)
-    continues the path from its load instead of from 0; its amplitudes must be its load times the
-    targets.
+    continues the path from its load instead of from 0; its amplitudes must be the path's at its
+    load (``problem.amplitudes_at``). ``behind``: a converged state of the same path at a lower load
+    than ``start`` (e.g. a warm start's neighbour), used only for the first step's predictor.
     Raises :class:`MechanicsError` (with the record and the last converged state) when the
     increment falls below min_step."""
     spec = problem.spec
@@ -654,6 +678,10 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
         _check_start(problem, start)
         problem.restore(start)
         load = start.load
+    if behind is not None and not (behind.vector.shape == (problem.fes.ndof,) and behind.load < load):
+        raise MechanicsError(f"the predictor's state behind the start has load {behind.load!r} and "
+                             f"{behind.vector.shape[0]} values: must be below the start's load {load!r} "
+                             f"with {problem.fes.ndof}")
     history = []
     states = [problem.state(load)]
     record0 = {"step": 0, "load": load, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
@@ -665,7 +693,7 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
     history.append(record0)
     increment, cutbacks = 1.0 / steps, 0
     try:
-        _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra)
+        _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra, behind)
     except (KeyboardInterrupt, BudgetError) as exc:
         # keep what converged: the record so far and the last converged state, put back in place
         problem.restore(states[-1])
@@ -678,28 +706,33 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
 
 
 def _check_start(problem, start: State) -> None:
-    """A state to continue from belongs to this problem's path: same size, amplitudes = load x targets."""
+    """A state to continue from belongs to this problem's path: same size, amplitudes on the path at its load."""
     if start.vector.shape != (problem.fes.ndof,):
         raise MechanicsError(f"the state to continue from has {start.vector.shape[0]} values; this problem has "
                              f"{problem.fes.ndof} dofs (another mesh, order or set of constraints)")
     if not 0 <= start.load < 1:
         raise MechanicsError(f"the state to continue from has load {start.load!r}: must be in [0, 1)")
+    along = problem.amplitudes_at(start.load)
     for name, value in start.amplitudes.items():
-        expected = start.load * problem.targets.get(name, 0.0)
+        expected = along.get(name, 0.0)
         if not math.isclose(value, expected, rel_tol=1e-9, abs_tol=1e-12):
             raise MechanicsError(f"the state to continue from has {name} = {value!r} at load {start.load:g}; "
                                  f"this path's targets give {expected!r} there (another set of amplitudes)")
 
 
-def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra) -> None:
+def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks, progress, extra,
+          behind=None) -> None:
     """The increments of :func:`solve_load_path`, appending to ``history`` and ``states``."""
     report = progress if callable(progress) else (_progress if progress else None)
     while load < 1.0 - 1e-12:
-        target = min(1.0, load + increment)
+        target = load + increment
+        if target > 1.0 - 1e-9:  # the last step ends on the targets exactly (ten steps of 0.1 do not)
+            target = 1.0
         t0 = time.perf_counter()
         # predictor: extrapolate the last two converged states (a secant along the path)
-        if len(states) >= 2:
-            prev, last = states[-2], states[-1]
+        prev = states[-2] if len(states) >= 2 else behind
+        if prev is not None:
+            last = states[-1]
             factor = (target - last.load) / (last.load - prev.load)
             problem.w.vec.FV().NumPy()[:] = last.vector + factor * (last.vector - prev.vector)
         problem.set_load(target)
@@ -720,7 +753,7 @@ def _ramp(problem, spec, steps, tol, history, states, load, increment, cutbacks,
             if increment < spec.min_step:
                 error = MechanicsError(
                     f"load path stopped at step {len(history)} (load {target:.6g}, amplitudes "
-                    f"{ {k: target * v for k, v in problem.targets.items()} }): {reason}; the increment "
+                    f"{problem.amplitudes_at(target)}): {reason}; the increment "
                     f"fell below mechanics.min_step = {spec.min_step:g}; last converged load {load:.6g}",
                     history=history, step=len(history), load=target, last_converged=states[-1])
                 error.newton = result

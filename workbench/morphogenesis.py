@@ -15,6 +15,7 @@ over 90 degrees about the ventral midline.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,18 +23,20 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .mechanics import build_problem, solve_load_path
+from .errors import MechanicsError
+from .mechanics import State, build_problem, solve_load_path
 from .sampling import evaluate_at
 from .scene import ACTIVE_AMPLITUDES
 
 if TYPE_CHECKING:  # pragma: no cover
     from .active import ActiveStrain
-    from .errors import MechanicsError
     from .frames import Frames
     from .mechanics import LoadPath, Problem
     from .meshing import MeshResult
+    from .pipeline import Results
 
-__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "furrow_profile"]
+__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "furrow_profile",
+           "LivePath", "LiveAnswer"]
 
 VENTRAL = math.pi  # the ventral midline: theta = pi (x < 0, y = 0); the slit is the dorsal half-plane
 
@@ -136,6 +139,12 @@ class Morphogenesis:
         if worst < DET_F_WARNING:
             out.append(f"det F falls to {worst:.3g} (below {DET_F_WARNING:g}): an element is close to inverting; "
                        "the result depends on the mesh there (refine it, or use the neo-Hookean material)")
+        if self.problem.has_contact:
+            deepest = max(s["max_penetration_um"] for s in self.steps)
+            if deepest > self.problem.contact_tolerance:
+                out.append(f"the shell goes {deepest:.3g} µm beyond the vitelline membrane, more than the allowed "
+                           f"{self.problem.contact_tolerance:.3g} µm (mechanics.contact_tolerance): raise "
+                           f"mechanics.penalty (now {self.problem.penalty:.4g} Pa/µm)")
         return out
 
 
@@ -147,12 +156,10 @@ def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_st
                   progress: bool = True, raise_on_failure: bool = False) -> Morphogenesis:
     """Build the Lagrangian, ramp the amplitudes to the scene's values, measure. A path that stops
     early keeps its record and last converged state (``error``), unless ``raise_on_failure``."""
-    from .errors import MechanicsError
-
     t0 = time.perf_counter()
     targets = {name: scene.amplitude(name) for name in ACTIVE_AMPLITUDES[scene.active.kind]}
     problem = build_problem(mesh.mesh, active_strain, scene, targets=targets, normal=frames.normal)
-    measure = invagination_depth if scene.active.kind == "vfi" else posterior_tip
+    measure = _measure(scene)
     timings = {"mechanics_build": time.perf_counter() - t0}
     path, error = None, None
     try:
@@ -166,3 +173,153 @@ def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_st
     profile = tuple(furrow_profile(problem, scene)) if scene.active.kind == "vfi" else ()
     return Morphogenesis(path=path, problem=problem, active=active_strain, profile=profile, error=error,
                          timings=timings)
+
+
+def _measure(scene):
+    return invagination_depth if scene.active.kind == "vfi" else posterior_tip
+
+
+def _stage_keys(scene) -> dict:
+    from .stages import cache_key, closure
+
+    keys: dict = {}
+    for name in closure(scene.needs, scene):
+        keys[name] = cache_key(name, scene, keys)
+    return keys
+
+
+def _changes_besides_amplitudes(base, scene) -> list[str]:
+    """What, besides the amplitudes, ``scene`` changes from ``base`` that the mechanics depends on
+    (the keys it reads, or a whole stage it needs): empty when a warm start from ``base``'s states is
+    the same problem."""
+    a, b = _stage_keys(base), _stage_keys(scene)
+    if "morphogenesis" not in a or "morphogenesis" not in b:
+        return ["needs (no morphogenesis stage)"]
+    (reads_a, deps_a), (reads_b, deps_b) = a["morphogenesis"], b["morphogenesis"]
+    changed = []
+    for (key, va), (_, vb) in zip(reads_a, reads_b):
+        if key.startswith("amplitudes.") or va == vb:
+            continue
+        if dataclasses.is_dataclass(va) and type(va) is type(vb):  # name the fields, quote the values
+            changed += [f"{key}.{f.name} = {getattr(va, f.name)!r} -> {getattr(vb, f.name)!r}"
+                        for f in dataclasses.fields(va) if getattr(va, f.name) != getattr(vb, f.name)]
+        else:
+            changed.append(f"{key} = {va!r} -> {vb!r}")
+    if len(reads_a) != len(reads_b):
+        changed.append("the keys the mechanics reads")
+    if deps_a != deps_b and not changed:
+        changed.append("the mesh, potentials or active strain (a stage the mechanics needs)")
+    return changed
+
+
+@dataclass(frozen=True)
+class LiveAnswer:
+    """One amplitude change answered by :meth:`LivePath.solve`: the record of its last converged
+    state (as a load path's step, with the depth or tip), the state, where it started from, the
+    increments it took and its wall time."""
+
+    record: dict
+    state: "State"
+    start_amplitudes: dict
+    increments: int
+    seconds: float
+    path: "LoadPath | None"  # None: the state was solved already (no increment)
+
+
+class LivePath:
+    """A solved load path that answers amplitude changes from its nearest converged state (a warm
+    start, :meth:`workbench.mechanics.Problem.warm_start`) instead of re-ramping from the reference
+    configuration: what an amplitude slider needs (docs/theory.md §7.5).
+
+    ``LivePath(results)`` takes a :func:`workbench.pipeline.run_scene` result with the
+    morphogenesis stage; ``solve(scene)`` takes the same scene with other amplitudes and walks from
+    the nearest solved state to them in increments no longer than the scene's own load step; every
+    state it converges is kept for later answers, and the workspace (``morphogenesis.problem``)
+    holds the answer's state afterwards, as a scrubbed state would be. The answer is an
+    equilibrium of the same discrete problem (tested against the cold path); on a stable, unique
+    branch it is the same state. A scene that changes more than the amplitudes (h, the mesh, the
+    material) is refused: re-run it with ``run_scene``."""
+
+    def __init__(self, results: "Results"):
+        morph = results.morphogenesis
+        if morph is None:
+            raise ValueError("LivePath needs a result with the morphogenesis stage (scene.needs)")
+        self.scene = results.scene
+        self.morphogenesis = morph
+        self.states: list = list(morph.states)
+        self.records: list = list(morph.steps) if morph.error is None else [morph.steps[-1]]
+
+    def _scales(self, scene) -> dict:
+        """One load step of each amplitude: the base scene's |target| / steps (the new scene's where
+        the base leaves the amplitude at 0)."""
+        steps = self.scene.mechanics.steps
+        out = {}
+        for name in self.morphogenesis.problem.active.parameters:
+            size = abs(self.morphogenesis.problem.targets.get(name, 0.0)) or abs(scene.amplitude(name))
+            if size > 0:
+                out[name] = size / steps
+        return out
+
+    def nearest(self, targets: dict, scales: dict) -> tuple[int, float]:
+        """The index of the solved state nearest to ``targets`` and its distance in load steps."""
+        def distance(state):
+            return max((abs(state.amplitudes.get(n, 0.0) - targets.get(n, 0.0)) / s for n, s in scales.items()),
+                       default=0.0)
+
+        distances = [distance(st) for st in self.states]
+        best = int(np.argmin(distances))
+        return best, distances[best]
+
+    def _behind(self, start, targets: dict, scales: dict):
+        """The solved state nearest behind ``start`` on the straight line from it to ``targets``
+        (the first step's secant predictor), relabelled with its load on that line (< 0); None if
+        no solved state lies on the line (to 1e-9 of its length, in load steps)."""
+        names = list(scales)
+        a0 = np.array([start.amplitudes.get(n, 0.0) / scales[n] for n in names])
+        d = np.array([targets.get(n, 0.0) / scales[n] for n in names]) - a0
+        if not d @ d > 0:
+            return None
+        best = None
+        for state in self.states:
+            q = np.array([state.amplitudes.get(n, 0.0) / scales[n] for n in names]) - a0
+            lam = float(q @ d / (d @ d))
+            on_line = np.linalg.norm(q - lam * d) <= 1e-9 * np.linalg.norm(d)
+            if lam < 0 and on_line and (best is None or lam > best[0]):
+                best = (lam, state)
+        if best is None:
+            return None
+        return State(vector=best[1].vector, load=best[0], amplitudes=best[1].amplitudes)
+
+    def solve(self, scene, progress: bool | Any = False) -> LiveAnswer:
+        """Equilibrium at ``scene``'s amplitudes, from the nearest solved state. Raises ValueError if
+        ``scene`` changes more than the amplitudes, and :class:`MechanicsError` (keeping what
+        converged) if the path stops."""
+        changed = _changes_besides_amplitudes(self.scene, scene)
+        if changed:
+            raise ValueError(f"scene {scene.name!r} changes {', '.join(changed)} from {self.scene.name!r}, "
+                             "not only the amplitudes: run it with run_scene (a new mechanics problem)")
+        t0 = time.perf_counter()
+        base = self.morphogenesis.problem
+        targets = {name: scene.amplitude(name) for name in base.active.parameters}
+        scales = self._scales(scene)
+        index, distance = self.nearest(targets, scales)
+        start = self.states[index]
+        if distance < 1e-9:  # solved already (to round-off of the slider's grid): put it in place
+            self.morphogenesis.problem.restore(start)
+            return LiveAnswer(record=self.records[index], state=start, start_amplitudes=dict(start.amplitudes),
+                              increments=0, seconds=time.perf_counter() - t0, path=None)
+        increments = max(1, math.ceil(distance - 1e-9))
+        problem, origin = base.warm_start(targets, start)
+        measure = _measure(scene)
+        try:
+            path = solve_load_path(problem, steps=increments, progress=progress, start=origin,
+                                   behind=self._behind(start, targets, scales), extra=lambda p: measure(p, scene))
+        except MechanicsError as exc:
+            if exc.last_converged.load > 0:  # it got somewhere: keep that
+                self.states.append(exc.last_converged)
+                self.records.append(exc.history[-1])
+            raise
+        self.states.extend(path.states[1:])
+        self.records.extend(path.steps[1:])
+        return LiveAnswer(record=path.steps[-1], state=path.states[-1], start_amplitudes=dict(start.amplitudes),
+                          increments=increments, seconds=time.perf_counter() - t0, path=path)

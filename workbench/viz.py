@@ -268,6 +268,7 @@ def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, wi
     plotter.add_text(title, font_size=10, color="black")
     _axes(plotter)
     plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
+    plotter.camera.zoom(0.85)  # the ventral side (up) clear of the title and the frame's edge
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
     return image

@@ -1,0 +1,99 @@
+"""What limits the germ band extension (issue #11; docs/theory.md §7.4): the posterior tip of the
+band against the active extension, one curve per material, each run until its solver stops, and
+why it stopped (classified as in benchmarks/furrow.py).
+
+Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced form, P2, one layer,
+vitelline contact and a hard yolk: the paper's constraints) ramped to alpha_z = 1.0 (the band's
+cells doubled along AP) with alpha_theta = -0.5 (halved across: det Fa = 1) in ``STEPS``
+increments. At every converged state: the posterior tip (its z in % egg length from the posterior
+pole and its shift in µm), min det F, the yolk pressure and the lowest eigenvalue of the constrained
+tangent (workbench.stability, mu h^2/E: > 0 stable).
+
+    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean (~25 min on 2 cores)
+    python benchmarks/germband.py --replay        # the tables from results/germband.json
+
+Prints one table per curve and a summary; writes benchmarks/results/germband.json (merged per curve).
+"""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # furrow.py beside it, also when loaded by the tests
+
+from furrow import classify, selection, stored_curves, traced_path  # noqa: E402
+RESULTS = HERE / "results"
+SCENE = HERE.parent / "geometries" / "gbe_bean.toml"
+ALPHA_Z, ALPHA_THETA = 1.0, -0.5
+STEPS = 10
+# halving down to 1/64 of the path, as the furrow's curves
+BASE = [f"amplitudes.alpha_z={ALPHA_Z}", f"amplitudes.alpha_theta={ALPHA_THETA}", f"mechanics.steps={STEPS}",
+        "mechanics.min_step=0.015625"]
+CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.material='neo_hookean'"]}
+
+
+def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
+    from workbench import mechanics
+    from workbench.morphogenesis import posterior_tip
+    from workbench.pipeline import run_scene
+    from workbench.scene import load_scene
+
+    scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
+    res = run_scene(scene, upstream_cache, progress=False)
+    problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
+                                      normal=res.frames.normal)
+
+    steps, reason, wall = traced_path(problem, lambda p: posterior_tip(p, scene))
+    length = scene.geometry.egg_extent()[1] - scene.geometry.egg_extent()[0]
+    rows = [{"load": s["load"], "alpha_z": s["amplitudes"]["alpha_z"], "alpha_theta": s["amplitudes"]["alpha_theta"],
+             "tip_percent_el": float(s["posterior_tip_percent_el"]), "tip_shift_um": s["posterior_tip_shift_um"],
+             "tip_shift_percent_el": 100 * s["posterior_tip_shift_um"] / length,
+             "min_det_F": s["min_det_F"], "lowest_h2_over_E": s["lowest_h2_over_E"],
+             "yolk_pressure_Pa": s.get("yolk_pressure_Pa"), "newton_iterations": s["newton_iterations"]}
+            for s in steps]
+    return {"curve": label, "overrides": overrides, "ndof": problem.fes.ndof, "rows": rows,
+            "stopped": classify(rows, reason, 1.0 / STEPS, name="alpha_z", end=ALPHA_Z), "error": reason,
+            "wall_s": wall, "end_alpha_z": rows[-1]["alpha_z"]}
+
+
+def print_curve(c: dict) -> None:
+    print(f"\n{c['curve']} ({c['ndof']} dofs, {c['wall_s']:.0f} s): {c['stopped']}")
+    print(f"{'alpha_z':>8} {'alpha_th':>8} {'tip %EL':>8} {'shift um':>9} {'shift %EL':>9} {'min detF':>8} "
+          f"{'mu h2/E':>10} {'p yolk Pa':>9} {'its':>4}")
+    for r in c["rows"]:
+        print(f"{r['alpha_z']:>8.4f} {r['alpha_theta']:>8.4f} {r['tip_percent_el']:>8.2f} {r['tip_shift_um']:>9.2f} "
+              f"{r['tip_shift_percent_el']:>9.2f} {r['min_det_F']:>8.3f} {r['lowest_h2_over_E']:>10.3g} "
+              f"{r['yolk_pressure_Pa']:>9.3g} {r['newton_iterations']:>4}")
+
+
+def main() -> None:
+    from workbench.pipeline import StageCache
+    names = selection(CURVES, "curves")
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / "germband.json"
+    stored, curves = stored_curves(path)
+    cache = StageCache()  # the mesh, V3 and frames once for both curves
+    for name in names:
+        curves[name] = run_curve(name, CURVES[name], cache)
+        print_curve(curves[name])
+        path.write_text(json.dumps({"benchmark": "germband", "machine": platform.node(), "scene": "gbe_bean",
+                                    "alpha_z": ALPHA_Z, "alpha_theta": ALPHA_THETA, "steps": STEPS,
+                                    "curves": list(curves.values())}, indent=1))
+    if not names:
+        for c in curves.values():
+            c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS, name="alpha_z", end=ALPHA_Z)
+            print_curve(c)
+        path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
+    print(f"\n{'curve':>12} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'wall s':>7}")
+    for c in curves.values():
+        last = c["rows"][-1]
+        print(f"{c['curve']:>12} {c['stopped'][:52]:>52} {last['alpha_z']:>8.4f} {last['tip_shift_um']:>12.2f} "
+              f"{last['tip_shift_percent_el']:>6.2f} {c['wall_s']:>7.0f}")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
