@@ -284,6 +284,14 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     contact = _furrow_curve("svk contact")
     assert contact["stopped"].startswith("limit point")
     assert round(contact["max_depth_over_h"], 1) == 1.8
+    # the hard yolk, not SVK, holds the furrow: neo-Hookean completes, stable and shallower still
+    neo = _furrow_curve("neo-Hookean contact+yolk")
+    assert neo["stopped"] == "completed" and neo["end_shortening_percent"] == pytest.approx(60.0)
+    assert round(neo["rows"][-1]["depth_um"], 2) == 0.76 and round(neo["max_depth_over_h"], 2) == 0.05
+    assert min(r["lowest_h2_over_E"] for r in neo["rows"][1:]) > 6.5e-3
+    neo_contact = _furrow_curve("neo-Hookean contact")
+    assert neo_contact["stopped"].startswith("limit point") and "-0.0627" in neo_contact["stopped"]
+    assert round(neo_contact["max_depth_over_h"], 2) == 1.22 and round(neo_contact["end_shortening_percent"]) == 46
 
 
 def _germband_curve(label):
