@@ -47,7 +47,8 @@ def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
                                       normal=res.frames.normal)
 
     steps, reason, wall = traced_path(problem, lambda p: posterior_tip(p, scene))
-    length = scene.geometry.egg_extent()[1] - scene.geometry.egg_extent()[0]
+    posterior, anterior = scene.geometry.egg_extent()
+    length = anterior - posterior
     rows = [{"load": s["load"], "alpha_z": s["amplitudes"]["alpha_z"], "alpha_theta": s["amplitudes"]["alpha_theta"],
              "tip_percent_el": float(s["posterior_tip_percent_el"]), "tip_shift_um": s["posterior_tip_shift_um"],
              "tip_shift_percent_el": 100 * s["posterior_tip_shift_um"] / length,

@@ -542,14 +542,15 @@ def rerun(change=None):
     solve_s = time.perf_counter() - t0
     rerun_bar.value = 1.0
     fresh = state_grid(morph)
+    shown = fields_of(fresh)
     if fresh.n_points == view.grid.n_points:  # the same mesh: move the view in place
         view.title = title
-        view.set_displacement(fresh.point_data["u"], fields={k: fresh.point_data[k] for k in ("u", "det_F")})
+        view.set_displacement(shown["u"], fields=shown)
     else:  # a new thickness, a new mesh
         view.set_grid(fresh, title=title)
     text = (f"alpha_ac = {a:+.3f} /µm, h = {h:.1f} µm: depth {record['invagination_depth_um']:.3f} µm "
             f"({record['invagination_depth_um'] / h:.2f} h), yolk |dV|/V0 {100 * record['volume_rel_error']:.2f} %; {how}")
-    solved[(a, h)] = (text, fields_of(fresh))
+    solved[(a, h)] = (text, shown)
     report.value = text + f"; solve {solve_s:.2f} s, with the 3D update {time.perf_counter() - t0:.2f} s"
 
 solved[key()] = (f"alpha_ac = {key()[0]:+.3f} /µm, h = {key()[1]:.1f} µm: depth {summary['invagination_depth_um']:.3f} µm "

@@ -29,11 +29,11 @@ stepping on the amplitudes with a predictor from the last two converged states a
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
 import time
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
@@ -237,9 +237,7 @@ class Problem:
         if unknown:
             raise KeyError(f"amplitudes {sorted(unknown)} are not those of this active strain "
                            f"({', '.join(self.active.parameters)})")
-        if start.vector.shape != (self.fes.ndof,):
-            raise MechanicsError(f"the state to start from has {start.vector.shape[0]} values; this problem has "
-                                 f"{self.fes.ndof} dofs (another mesh, order or set of constraints)")
+        _check_size(self, start, "the state to start from")
         problem = dataclasses.replace(self, targets=dict(targets), origin=dict(start.amplitudes), timings={})
         return problem, State(vector=start.vector, load=0.0, amplitudes=start.amplitudes)
 
@@ -658,8 +656,9 @@ def measure(problem) -> dict:
 def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None,
                     start: State | None = None, behind: State | None = None) -> LoadPath:
     """Ramp the amplitudes from 0 (or a warm start's origin) to the targets in ``steps`` equal
-    increments (the scene's mechanics.steps by default); a failed increment (no Newton convergence, a non-finite
-    residual, det F <= 0) is halved from the last converged state, down to mechanics.min_step.
+    increments (the scene's mechanics.steps by default); a failed increment (no Newton
+    convergence, a non-finite residual, det F <= 0) is halved from the last converged state, down
+    to mechanics.min_step.
     ``extra(problem) -> dict`` adds quantities to each step's record. ``start`` (a converged
     :class:`State` of this problem's path, e.g. ``load_state`` of a failed run's last_converged.npz)
     continues the path from its load instead of from 0; its amplitudes must be the path's at its
@@ -678,10 +677,11 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
         _check_start(problem, start)
         problem.restore(start)
         load = start.load
-    if behind is not None and not (behind.vector.shape == (problem.fes.ndof,) and behind.load < load):
-        raise MechanicsError(f"the predictor's state behind the start has load {behind.load!r} and "
-                             f"{behind.vector.shape[0]} values: must be below the start's load {load!r} "
-                             f"with {problem.fes.ndof}")
+    if behind is not None:
+        _check_size(problem, behind, "the predictor's state behind the start")
+        if not behind.load < load:
+            raise MechanicsError(f"the predictor's state behind the start has load {behind.load!r}: "
+                                 f"must be below the start's load {load!r}")
     history = []
     states = [problem.state(load)]
     record0 = {"step": 0, "load": load, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
@@ -705,11 +705,17 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
                     timings={"load_path": time.perf_counter() - t_start})
 
 
-def _check_start(problem, start: State) -> None:
-    """A state to continue from belongs to this problem's path: same size, amplitudes on the path at its load."""
-    if start.vector.shape != (problem.fes.ndof,):
-        raise MechanicsError(f"the state to continue from has {start.vector.shape[0]} values; this problem has "
+def _check_size(problem, state: State, what: str) -> None:
+    """A stored state has one value per dof of this problem."""
+    if state.vector.shape != (problem.fes.ndof,):
+        raise MechanicsError(f"{what} has {state.vector.shape[0]} values; this problem has "
                              f"{problem.fes.ndof} dofs (another mesh, order or set of constraints)")
+
+
+def _check_start(problem, start: State) -> None:
+    """A state to continue from belongs to this problem's path: same size, amplitudes on the path at
+    its load."""
+    _check_size(problem, start, "the state to continue from")
     if not 0 <= start.load < 1:
         raise MechanicsError(f"the state to continue from has load {start.load!r}: must be in [0, 1)")
     along = problem.amplitudes_at(start.load)

@@ -300,7 +300,7 @@ class LivePath:
                              "not only the amplitudes: run it with run_scene (a new mechanics problem)")
         t0 = time.perf_counter()
         base = self.morphogenesis.problem
-        targets = {name: scene.amplitude(name) for name in base.active.parameters}
+        targets = scene.active_targets()
         scales = self._scales(scene)
         index, distance = self.nearest(targets, scales)
         start = self.states[index]
