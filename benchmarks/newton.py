@@ -1,16 +1,20 @@
 """The Newton iteration of the morphogenesis stage, phase by phase (issue #11 item 4; docs/theory.md §7).
 
 The hard-yolk VFI load path (geometries/vfi_bean_hard_yolk.toml: P2, one layer, 6 steps, contact
-and the yolk volume) run three ways in one process, alternating:
-- ``umfpack``: the Hessian's Fa^-1 and det Fa re-evaluated inside the automatic differentiation,
-  UMFPACK on the whole matrix with the yolk multiplier (the stage as it was);
-- ``cached``: Fa^-1, det Fa cached per integration point (ngsolve.fem.CacheCF), still UMFPACK;
+and the yolk volume) run four ways in one process, alternating:
+- ``umfpack``: NGSolve's symbolic Hessian of the energy with Fa^-1 and det Fa re-evaluated inside
+  the automatic differentiation, UMFPACK on the whole matrix with the multipliers;
+- ``cached``: the same, Fa^-1 and det Fa cached per integration point (ngsolve.fem.CacheCF);
 - ``bordered``: cached, and the bordered solve (sparse Cholesky of the displacement block, a Schur
-  complement for the multiplier), the default.
-The default (folded) VFI path (geometries/vfi_bean.toml: 8 steps to 60 % apical shortening, yolk
-K = 10 Pa) is run with the default. For each: the depth (the variants agree to round-off), Newton
-iterations, the seconds per iteration in residual, linearization, factorization and solve, and the
-load path's wall time; the speed-up is against ``bordered`` on the same path.
+  complement for the multipliers): the stage before the closed-form tangent;
+- ``closed_form``: the residual and its tangent dP/dF in closed form, the tangent evaluated once per
+  integration point (docs/theory.md §7.6), the rigid-mode term assembled once; bordered (the default).
+All four refactorize K in place from one Newton iteration to the next (its ordering kept) and use
+the polynomial form of the volume flux. The default (folded) VFI path (geometries/vfi_bean.toml:
+8 steps to 60 % apical shortening, yolk K = 10 Pa) is run with the default, and with ``bordered``
+for the comparison. For each: the depth (the variants agree to round-off), Newton iterations, the
+seconds per iteration in residual, linearization, factorization and solve, and the load path's
+wall time; the speed-up is against ``bordered`` on the same path.
 Prints the table, writes benchmarks/results/newton.json.
 
     python benchmarks/newton.py [--repeat N]
@@ -25,12 +29,14 @@ from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SCENE = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean_hard_yolk.toml"
-VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack"},
-            "cached": {"cache": True, "solver": "umfpack"},
-            "bordered": {"cache": True, "solver": "bordered"}}
-# the default (folded) VFI path as well, with the default solver
+VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack", "tangent": "symbolic"},
+            "cached": {"cache": True, "solver": "umfpack", "tangent": "symbolic"},
+            "bordered": {"cache": True, "solver": "bordered", "tangent": "symbolic"},
+            "closed_form": {"cache": True, "solver": "bordered", "tangent": "closed_form"}}
+DEFAULT = "closed_form"
+# the default (folded) VFI path as well: the default against the symbolic tangent
 FOLDED = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
-FOLDED_VARIANTS = ("bordered",)
+FOLDED_VARIANTS = ("bordered", "closed_form")
 
 
 def run(variant: str, upstream) -> dict:
@@ -40,6 +46,7 @@ def run(variant: str, upstream) -> dict:
     options = VARIANTS[variant]
     mechanics.CACHE_ACTIVE_STRAIN = options["cache"]
     mechanics.LINEAR_SOLVER = options["solver"]
+    mechanics.TANGENT = options["tangent"]
     try:
         scene, res = upstream
         problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
@@ -48,7 +55,7 @@ def run(variant: str, upstream) -> dict:
         path = mechanics.solve_load_path(problem, progress=False)
         wall = time.perf_counter() - t0
     finally:
-        mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER = True, "bordered"
+        mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER, mechanics.TANGENT = True, "bordered", "closed_form"
     n = problem.timings["newton"]
     its = n["iterations"]
     return {"variant": variant, "scene": scene.name, "ndof": problem.fes.ndof, "iterations": its,
@@ -77,20 +84,22 @@ def main() -> None:
                 best[(name, variant)] = row
             print(f"{name} {variant}: {row['load_path_s']:.1f} s", flush=True)
     rows = list(best.values())
-    print(f"{'scene':>18} {'variant':>10} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} "
+    print(f"{'scene':>18} {'variant':>11} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} "
           f"{'linearize':>10} {'factorize':>10} {'solve':>7} {'s/it':>6} {'path s':>7} {'speed-up':>8}")
     for r in rows:
         p = r["per_iteration_s"]
-        base = best[(r["scene"], "bordered")]  # the default solver of this scene's path
-        print(f"{r['scene']:>18} {r['variant']:>10} {r['ndof']:>6} {r['iterations']:>4} "
+        base = best[(r["scene"], "bordered")]  # the symbolic tangent, bordered
+        print(f"{r['scene']:>18} {r['variant']:>11} {r['ndof']:>6} {r['iterations']:>4} "
               f"{r['depth_um']:>10.6f} {p['residual']:>9.3f} {p['linearize']:>10.3f} {p['factorize']:>10.3f} "
               f"{p['solve']:>7.3f} {r['seconds_per_iteration']:>6.3f} {r['load_path_s']:>7.1f} "
               f"{base['load_path_s'] / r['load_path_s']:>8.2f}")
     RESULTS.mkdir(exist_ok=True)
     hard = "vfi_bean_hard_yolk"
     out = {"benchmark": "newton", "machine": platform.node(), "scenes": list(upstream), "rows": rows,
-           "speed_up_load_path": best[(hard, "umfpack")]["load_path_s"] / best[(hard, "bordered")]["load_path_s"],
-           "goal_seconds_per_iteration": 0.15}
+           "speed_up_load_path": best[(hard, "umfpack")]["load_path_s"] / best[(hard, DEFAULT)]["load_path_s"],
+           "speed_up_closed_form": {name: best[(name, "bordered")]["load_path_s"] / best[(name, DEFAULT)]["load_path_s"]
+                                    for name in upstream},
+           "goal_seconds_per_iteration": 0.15, "goal_default_path_s": 20.0}
     (RESULTS / "newton.json").write_text(json.dumps(out, indent=1))
     print(f"wrote {RESULTS / 'newton.json'}")
 

@@ -51,6 +51,78 @@ def test_patch_homogeneous_active_strain_is_stress_free(material, formulation):
     assert path.steps[-1]["min_det_F"] == pytest.approx(np.linalg.det(FA), rel=1e-8)
 
 
+def _residual_and_matrix(problem):
+    """The residual and the Newton matrix (dense, symmetric storage's lower half) at the current state."""
+    import scipy.sparse as sp
+    r = problem.w.vec.CreateVector()
+    problem.residual(r)
+    return r.FV().NumPy().copy(), sp.csr_matrix(problem.linearize().CSR()).toarray()
+
+
+def _closed_form_against_symbolic(monkeypatch, scene, mesh, active, targets, state, **constraints):
+    """Both tangents' residuals and matrices at the amplitudes ``targets`` and the coefficient vector
+    ``state(problem)``: their largest differences relative to the symbolic one's largest entry."""
+    from workbench import mechanics
+    out = []
+    for tangent in ("closed_form", "symbolic"):
+        monkeypatch.setattr(mechanics, "TANGENT", tangent)
+        problem = mechanics.build_problem(mesh, active, scene, targets=targets, **constraints)
+        problem.set_load(1.0)
+        problem.w.vec.FV().NumPy()[:] = state(problem)
+        out.append(_residual_and_matrix(problem))
+    (r1, K1), (r2, K2) = out
+    return np.abs(r1 - r2).max() / np.abs(r2).max(), np.abs(K1 - K2).max() / np.abs(K2).max()
+
+
+@pytest.mark.parametrize("material", ["svk", "neo_hookean"])
+def test_the_closed_form_tangent_is_the_symbolic_hessian(material, monkeypatch):
+    """The residual int P : grad v and its tangent dP/dF written by hand (docs/theory.md §7.6) against
+    NGSolve's first and second derivatives of the energy, at a strained state away from equilibrium
+    (a smooth displacement of ~5 % strain on top of Fa, the six rigid multipliers nonzero): the same
+    numbers to round-off (1e-12 relative allowed; measured ~1e-16)."""
+    from ngsolve import CF, sin, cos, x, y, z
+
+    from workbench.active import homogeneous
+    from workbench.meshing import mesh_scene
+
+    scene = _slab_scene(material=material)
+    mesh = mesh_scene(scene).mesh
+
+    def state(problem):
+        problem.displacement.Set(CF((0.8 * sin(x / 9), 0.6 * cos(y / 7), 0.5 * sin(z / 8) * cos(x / 11))))
+        vector = problem.w.vec.FV().NumPy().copy()
+        for i, index in enumerate(problem.components.values()):
+            vector[problem.fes.Range(index).start] = 0.3 * (i + 1)
+        return vector
+
+    residual, matrix = _closed_form_against_symbolic(monkeypatch, scene, mesh, homogeneous(FA), {"load": 1.0},
+                                                     state, contact=False, volume=False, rigid="all")
+    assert residual < 1e-12 and matrix < 1e-12
+
+
+def test_the_closed_form_tangent_on_the_bean_with_its_constraints(vfi_bean, monkeypatch):
+    """The same on the VFI bean near its converged end state (0.1 µm away: at the state itself the
+    residual is round-off): contact, the yolk multiplier and the spin pin included (their terms are
+    shared: this checks the bulk, and the rigid term added into the Newton matrix), to round-off."""
+    from ngsolve import CF, sin, cos, x, y, z
+
+    problem = vfi_bean.morphogenesis.problem
+    end = problem.w.vec.FV().NumPy().copy()
+    amplitudes = problem.active.amplitudes()
+
+    def state(p):
+        p.displacement.Set(CF((0.1 * sin(x / 40), 0.1 * cos(y / 30), 0.1 * sin(z / 50))))
+        return end + p.w.vec.FV().NumPy()
+
+    scene = vfi_bean.scene
+    try:
+        residual, matrix = _closed_form_against_symbolic(monkeypatch, scene, problem.mesh, problem.active,
+                                                         scene.active_targets(), state)
+    finally:
+        problem.active.set_amplitudes(amplitudes)  # the module's problem shares the amplitudes
+    assert residual < 1e-12 and matrix < 1e-12
+
+
 def test_inverting_active_strain_stops_with_the_step_and_a_loadable_state(tmp_path):
     """Fa = I + load (A - I) with A_zz = -0.5 is singular at load 2/3: the path halves its
     increment until mechanics.min_step and raises, naming the step; the last converged state
@@ -204,17 +276,17 @@ def test_the_bordered_solve_is_the_whole_matrix_solve(vfi_bean):
     from workbench.mechanics import BorderedSolver, _multiplier_dofs
     problem = vfi_bean.morphogenesis.problem
     free = problem.fes.FreeDofs()
-    problem.form.AssembleLinearization(problem.w.vec)
+    mat = problem.linearize()
     r = problem.w.vec.CreateVector()
     r.FV().NumPy()[:] = np.random.default_rng(1).normal(size=len(r))
     for i in range(len(r)):
         if not free[i]:
             r[i] = 0.0
     bordered, whole = r.CreateVector(), r.CreateVector()
-    solver = BorderedSolver(problem.form.mat, free, _multiplier_dofs(problem))
+    solver = BorderedSolver(mat, free, _multiplier_dofs(problem))
     assert solver.ok and len(solver.multipliers) == 2  # the yolk volume and the spin about z
     solver.solve(r, bordered)
-    whole.data = problem.form.mat.Inverse(free, inverse="umfpack") * r
+    whole.data = mat.Inverse(free, inverse="umfpack") * r
     assert (bordered - whole).Norm() < 1e-8 * whole.Norm()
     m = solver.multipliers[0]
     assert bordered[m] == pytest.approx(whole[m], rel=1e-8)

@@ -294,6 +294,46 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     assert round(neo_contact["max_depth_over_h"], 2) == 1.22 and round(neo_contact["end_shortening_percent"]) == 46
 
 
+def _newton_row(scene, variant):
+    return next(r for r in published("newton")["rows"] if r["scene"] == scene and r["variant"] == variant)
+
+
+def test_readme_newton_numbers_are_the_benchmarks():
+    """README's Newton speed numbers, read back from newton.json (the timings are the benchmark's,
+    measured in one run; what a test can check is that README quotes them and that every variant
+    solves the same problem: the same iterations, the depth to 1e-12 relative)."""
+    hard, folded = "vfi_bean_hard_yolk", "vfi_bean"
+    rows = [r for r in published("newton")["rows"] if r["scene"] == hard]
+    assert {r["variant"] for r in rows} == {"umfpack", "cached", "bordered", "closed_form"}
+    assert {r["iterations"] for r in rows} == {44}
+    assert max(r["depth_um"] for r in rows) - min(r["depth_um"] for r in rows) < 1e-12 * rows[0]["depth_um"]
+    fast, symbolic, whole = (_newton_row(hard, v) for v in ("closed_form", "bordered", "umfpack"))
+    assert round(fast["seconds_per_iteration"], 2) == 0.29 and round(symbolic["seconds_per_iteration"], 2) == 0.64
+    assert round(whole["seconds_per_iteration"], 2) == 1.02
+    assert [round(r["load_path_s"], 1) for r in (fast, symbolic, whole)] == [12.9, 28.2, 44.8]
+    p = fast["per_iteration_s"]
+    assert [round(p["linearize"], 2), round(p["factorize"], 2)] == [0.12, 0.11]
+    default = _newton_row(folded, "closed_form")
+    assert default["iterations"] == 69 and round(default["load_path_s"], 1) == 19.4
+    assert default["load_path_s"] <= published("newton")["goal_default_path_s"]
+    assert round(default["seconds_per_iteration"], 2) == 0.28
+    assert default["depth_um"] == pytest.approx(_newton_row(folded, "bordered")["depth_um"], rel=1e-12)
+
+
+def test_readme_slider_numbers_are_the_benchmarks():
+    """README's notebook-06 slider numbers, read back from notebook_latency.json: three half-step
+    moves, one warm increment of 5-7 Newton iterations each, readouts within the issue's 5 s."""
+    import re
+    rows = [r for r in published("notebook_latency")["rows"] if r["notebook"] == "06_morphogenesis.ipynb"]
+    assert len(rows) == 3 and all("in 1 increment(s)" in r["readout"] for r in rows)
+    its = sorted(int(re.search(r"(\d+) Newton its", r["readout"]).group(1)) for r in rows)
+    assert its[0] == 5 and its[-1] == 7
+    assert sorted(round(r["readout_s"], 1) for r in rows) == [1.7, 2.0, 2.2]
+    kernel = [r["solve_and_view_s"] for r in rows]
+    assert round(min(kernel), 1) == 1.6 and round(max(kernel), 1) == 2.1
+    assert max(r["readout_s"] for r in rows) <= 5.0
+
+
 def _germband_curve(label):
     return next(c for c in published("germband")["curves"] if c["curve"] == label)
 

@@ -19,12 +19,14 @@ under
   planes fix) get multipliers: int u dV = 0 and int curl u dV = 0, and every output is a deformation.
 
 The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), damped
-on the residual norm, the Hessian by NGSolve's symbolic differentiation (Fa^-1 and det Fa cached
-per integration point: they do not depend on u, and the differentiation would otherwise carry them
-through every second-derivative pass). The linear solve is bordered: a symmetric sparse Cholesky
-(LDL^T) factorization of the displacement (and pressure) block and a Schur complement for the few
-global multipliers (yolk volume, rotation), UMFPACK on the whole matrix where that fails. Load
-stepping on the amplitudes with a predictor from the last two converged states and automatic halving.
+on the residual norm. The bulk residual int P : grad v and its tangent dP/dF are in closed form
+(:func:`bulk_tangent`, docs/theory.md §7.6), the tangent evaluated once per integration point; the
+contact and volume terms (and the mixed form) by NGSolve's symbolic differentiation; the rigid-mode
+terms, bilinear, as one matrix assembled once. The linear solve is bordered: a symmetric sparse
+Cholesky (LDL^T) factorization of the displacement (and pressure) block, refactorized in place with
+its ordering kept, and a Schur complement for the few global multipliers (yolk volume, rotation),
+UMFPACK on the whole matrix where that fails. Load stepping on the amplitudes with a predictor from
+the last two converged states and automatic halving.
 ``build_problem(mesh, active, scene, targets) -> Problem``; ``solve_load_path(problem) -> LoadPath``.
 """
 from __future__ import annotations
@@ -67,9 +69,10 @@ DEFAULT_CONTACT_TOLERANCE = 5e-3
 CONTACT_RAMP = 1e-4
 # halvings of a Newton update while the residual norm grows
 MAX_DAMPING = 4
-# the two speed choices of the Newton iteration (module docstring), switchable so that
+# the speed choices of the Newton iteration (module docstring), switchable so that
 # benchmarks/newton.py can measure each against the plain form in one run
-CACHE_ACTIVE_STRAIN = True
+TANGENT = "closed_form"      # or "symbolic": NGSolve's second derivative of the energy
+CACHE_ACTIVE_STRAIN = True   # (symbolic only) Fa^-1, det Fa cached per integration point
 LINEAR_SOLVER = "bordered"   # or "umfpack" on the whole matrix
 
 
@@ -113,6 +116,35 @@ def stress_pk1(F, material: str, lam: float, mu: float):
         return F * (lam * Trace(E) * Id(3) + 2 * mu * E)
     J = Det(F)
     return mu * (F - Inv(F).trans) + lam * log(J) * Inv(F).trans
+
+
+def bulk_tangent(F, Fa_inv, det_Fa, material: str, lam: float, mu: float):
+    """The 9 x 9 tangent dP/dF of the bulk stress P(F) = det(Fa) P_W(F Fa^-1) Fa^-T (the gradient
+    of Eq. 40's integrand), F's entries row by row (index 3 i + J of F_iJ), in closed form
+    (docs/theory.md §7.6): the Hessian NGSolve would get by differentiating the energy twice, but
+    evaluated once per integration point instead of once per pair of gradient components."""
+    from ngsolve import CF, Det, Id, Inv, Trace, log
+    A = Fa_inv
+    Fm = F * A
+    C = A * A.trans
+    if material == "svk":
+        E = green_lagrange(Fm)
+        T = A * (lam * Trace(E) * Id(3) + 2 * mu * E) * A.trans
+        R = Fm * A.trans
+        b = Fm * Fm.trans
+
+        def entry(i, J, k, L):
+            e = lam * R[i, J] * R[k, L] + mu * (b[i, k] * C[J, L] + R[i, L] * R[k, J])
+            return e + T[J, L] if i == k else e
+    else:
+        Z = Inv(F)  # = Fa^-1 Fm^-1
+        c = mu - lam * log(Det(Fm))
+
+        def entry(i, J, k, L):
+            e = c * Z[L, i] * Z[J, k] + lam * Z[J, i] * Z[L, k]
+            return e + mu * C[J, L] if i == k else e
+    upper = {(a, b): det_Fa * entry(a // 3, a % 3, b // 3, b % 3) for a in range(9) for b in range(a, 9)}
+    return CF(tuple(upper[min(a, b), max(a, b)] for a in range(9) for b in range(9)), dims=(9, 9))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -207,6 +239,25 @@ class Problem:
     timings: dict = field(default_factory=dict)
     # the amplitudes at load 0: none (the reference configuration) or a warm start's (:meth:`warm_start`)
     origin: dict = field(default_factory=dict)
+    # the rigid-mode multipliers' terms, bilinear and independent of the state: assembled once and
+    # added to the residual and the Newton matrix (same sparsity pattern as ``form``'s), or None
+    rigid_form: "BilinearForm | None" = None
+    # K's sparse Cholesky, kept from one Newton solve to the next: the matrix is re-assembled in place,
+    # so its fill-reducing ordering holds and only the numbers are factorized again
+    factorization: dict = field(default_factory=dict)
+
+    def residual(self, out) -> None:
+        """The gradient of the Lagrangian at ``w`` into ``out`` (every dof, free or not)."""
+        self.form.Apply(self.w.vec, out)
+        if self.rigid_form is not None:
+            out.data += self.rigid_form.mat * self.w.vec
+
+    def linearize(self):
+        """The Newton matrix (the Lagrangian's Hessian) at ``w``, assembled into ``form.mat``."""
+        self.form.AssembleLinearization(self.w.vec)
+        if self.rigid_form is not None:
+            self.form.mat.AsVector().data += self.rigid_form.mat.AsVector()
+        return self.form.mat
 
     @property
     def displacement(self):
@@ -283,8 +334,10 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     ``contact``/``volume`` default to the scene's mechanics switches; ``rigid = 'all'`` removes all
     six rigid modes by multipliers (an unconstrained body: the patch test); without contact the free
     rigid modes are removed anyway (module docstring)."""
-    from ngsolve import (CF, BilinearForm, Det, GridFunction, Grad, H1, Id, Integrate, Inv,
-                         NumberSpace, Parameter, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+    from ngsolve import (CF, BilinearForm, Cross, Det, GridFunction, Grad, H1, Id, InnerProduct, Integrate,
+                         Inv, NumberSpace, Parameter, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+    from ngsolve.fem import CacheCF
+
     from .potentials import rx
 
     t0 = time.perf_counter()
@@ -318,26 +371,60 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     fes = spaces[0]
     for s in spaces[1:]:
         fes = fes * s
-    trial = fes.TrialFunction()
+    trial, test = fes.TrialFunction(), fes.TestFunction()
     parts = trial if len(spaces) > 1 else (trial,)
-    u = parts[0]
+    tests = test if len(spaces) > 1 else (test,)
+    u, v = parts[0], tests[0]
+    w = GridFunction(fes)
     Fa = active.Fa
     F = Id(3) + Grad(u)
-    # Fa^-1 and det Fa are independent of u: cached at each integration point, exactly, instead of
-    # being re-evaluated in every automatic-differentiation pass of the Hessian (measured on the
-    # VFI bean, P2: the bulk linearization 0.45 -> 0.33 s, the matrix identical)
-    from ngsolve.fem import CacheCF
-    cache = CacheCF if CACHE_ACTIVE_STRAIN else (lambda cf: cf)
-    Fm = F * cache(Inv(Fa))
-    det_Fa = cache(Det(Fa))
-    if spec.formulation == "mixed":
-        W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
-    else:
-        W = energy_density(Fm, spec.material, lam, mu)
-    # the Hessian of a Lagrangian is symmetric: half the storage and the assembly, and the
-    # symmetric factorization of the bordered solve
+
+    # rotations: the mean skew part of grad u (int curl u = 0), which a symmetric Fa's own
+    # u = (Fa - I) X satisfies, unlike int X ^ u = 0
+    def rigid_modes(f):
+        G = Grad(f)
+        return {"tx": f[0], "ty": f[1], "tz": f[2],
+                "rx": G[2, 1] - G[1, 2], "ry": G[0, 2] - G[2, 0], "rz": G[1, 0] - G[0, 1]}
+
+    # the symmetric Hessian of a Lagrangian: half the storage and the assembly, and the symmetric
+    # factorization of the bordered solve
     form = BilinearForm(fes, symmetric=True)
-    form += Variation((det_Fa * W).Compile() * dx)
+    rigid_form = None
+    if spec.formulation == "mixed" or TANGENT == "symbolic":
+        # Fa^-1 and det Fa are independent of u: cached at each integration point, exactly, instead
+        # of being re-evaluated in every automatic-differentiation pass of the Hessian (measured on
+        # the VFI bean, P2: the bulk linearization 0.45 -> 0.33 s, the matrix identical)
+        cache = CacheCF if CACHE_ACTIVE_STRAIN else (lambda cf: cf)
+        Fm = F * cache(Inv(Fa))
+        det_Fa = cache(Det(Fa))
+        if spec.formulation == "mixed":
+            W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
+        else:
+            W = energy_density(Fm, spec.material, lam, mu)
+        form += Variation((det_Fa * W).Compile() * dx)
+        modes = rigid_modes(u)
+        for r in rotations:
+            form += Variation(parts[names[r]] * modes[r] * dx)
+    else:
+        # the residual int P : grad v with P in closed form (stress_pk1), and as its linearization
+        # the closed-form tangent dP/dF, evaluated once per integration point at the current state
+        # and cached (a CacheCF is precomputed per element in the bilinear assembly, not in the
+        # automatic differentiation): docs/theory.md §7.6
+        Fa_inv, det_Fa = CacheCF(Inv(Fa)), CacheCF(Det(Fa))
+        residual = det_Fa * InnerProduct(stress_pk1(F * Fa_inv, spec.material, lam, mu), Grad(v) * Fa_inv)
+        state = w.components[0] if len(spaces) > 1 else w
+        D = CacheCF(bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa), spec.material, lam, mu).Compile())
+        tangent = InnerProduct(D * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
+        bulk = residual * dx
+        bulk.linearization = tangent * dx
+        form += bulk
+        # the rigid multipliers' terms lambda_r m_r(u) are bilinear and do not depend on the state:
+        # one matrix, assembled once (not in the bulk's integrand: with the multipliers' proxies in
+        # it NGSolve integrates the straight elements two orders higher, another discretization)
+        modes_u, modes_v = rigid_modes(u), rigid_modes(v)
+        if rotations:
+            rigid_form = BilinearForm(fes, symmetric=True)
+            rigid_form += sum(parts[names[r]] * modes_v[r] + tests[names[r]] * modes_u[r] for r in rotations) * dx
 
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
@@ -352,12 +439,14 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     sign = 1.0 if Integrate(x * face_normal[0] * ds(definedon=inner), mesh) >= 0 else -1.0
     # (the face normal's side is the mesher's choice: the sign makes V > 0)
     Fs = Id(3) + Grad(u).Trace()
-    flux = sign * (X + u)[0] * (Det(Fs) * Inv(Fs).trans * face_normal)[0]
+    # (cof(Fs) N)_x: the cofactor's first row is the cross product of Fs's rows 1 and 2, a polynomial
+    # in grad u whose second derivative costs a third of det(Fs) Fs^-T's (measured, the same values)
+    rows = [CF(tuple(Fs[i, j] for j in range(3))) for i in (1, 2)]
+    flux = sign * (X + u)[0] * InnerProduct(Cross(rows[0], rows[1]), face_normal)
     # V(u) is evaluated by a form of its own with the quadrature of the constraint, so the
     # reported volume error is the one the multiplier controls (V0 = V(0) by the same rule)
     volume_form = BilinearForm(fes)
     volume_form += Variation(flux * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
-    w = GridFunction(fes)
     V0 = volume_form.Energy(w.vec)
     compliance = Parameter(0.0)
     if volume:
@@ -367,13 +456,11 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         compliance.Set(1.0 / spec.yolk_bulk_modulus if spec.yolk_bulk_modulus > 0 else 0.0)
         lagrangian = lam_v * (flux - V0 / area) - (0.5 * V0 / area) * compliance * lam_v * lam_v
         form += Variation(lagrangian * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
-    # rotations: the mean skew part of grad u (int curl u = 0), which a symmetric Fa's own
-    # u = (Fa - I) X satisfies, unlike int X ^ u = 0
-    G = Grad(u)
-    rigid_modes = {"tx": u[0], "ty": u[1], "tz": u[2],
-                   "rx": G[2, 1] - G[1, 2], "ry": G[0, 2] - G[2, 0], "rz": G[1, 0] - G[0, 1]}
-    for r in rotations:
-        form += Variation(parts[names[r]] * rigid_modes[r] * dx)
+    if rigid_form is not None:
+        rigid_form.Assemble()
+        form.AssembleLinearization(w.vec)
+        if not _same_pattern(form.mat, rigid_form.mat):  # pragma: no cover - NGSolve builds one graph per space
+            raise MechanicsError("the rigid-mode terms' matrix has another sparsity pattern than the Newton matrix")
     reference_volume = Integrate(CF(1.0) * dx, mesh)
     if targets is None:
         targets = {name: 1.0 for name in active.parameters}
@@ -381,8 +468,15 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    active=active, targets=dict(targets), components=names, X=X, V0=V0,
                    reference_volume=reference_volume, has_volume=volume, has_contact=contact,
                    penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations),
-                   poles=tuple(poles), normal=normal, yolk_compliance=compliance,
+                   poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
                    timings={"build": time.perf_counter() - t0})
+
+
+def _same_pattern(a, b) -> bool:
+    """Whether two sparse matrices have the same rows and column indices (their values add)."""
+    (_, cols_a, rows_a), (_, cols_b, rows_b) = a.CSR(), b.CSR()
+    return np.array_equal(np.asarray(rows_a), np.asarray(rows_b)) and np.array_equal(np.asarray(cols_a),
+                                                                                     np.asarray(cols_b))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -467,13 +561,19 @@ class BorderedSolver:
     factorization broke down (non-finite, or a singular S); :class:`SaddleSolver` then solves the
     whole matrix by UMFPACK, as it does where the answer fails its residual check (a singular K)."""
 
-    def __init__(self, mat, free, multiplier_dofs):
+    def __init__(self, mat, free, multiplier_dofs, factor=None):
         from ngsolve import BitArray
         self.multipliers = [d for d in multiplier_dofs if free[d]]
-        self.inner = BitArray(free)
-        for d in self.multipliers:
-            self.inner[d] = False
-        self.K_inv = mat.Inverse(self.inner, inverse="sparsecholesky")
+        if factor is None:
+            inner = BitArray(free)
+            for d in self.multipliers:
+                inner[d] = False
+            self.K_inv = mat.Inverse(inner, inverse="sparsecholesky")
+        else:
+            # the same matrix, re-assembled: keep the fill-reducing ordering and its symbolic
+            # factorization, factorize the numbers again (0.09 s instead of 0.14 on the VFI bean)
+            factor.Update()
+            self.K_inv = factor
         self.columns, self.Z = [], []
         unit = mat.CreateColVector()
         for d in self.multipliers:
@@ -519,12 +619,17 @@ class SaddleSolver:
     answer checks out (one residual per solve), UMFPACK on the whole matrix otherwise (factorized
     once, on the first failure). ``fallbacks`` counts the solves UMFPACK took over."""
 
-    def __init__(self, mat, free, multiplier_dofs, method: str = "bordered"):
+    def __init__(self, mat, free, multiplier_dofs, method: str = "bordered", factor=None):
         self.mat, self.free = mat, free
-        self.bordered = BorderedSolver(mat, free, multiplier_dofs) if method == "bordered" else None
+        self.bordered = BorderedSolver(mat, free, multiplier_dofs, factor) if method == "bordered" else None
         self.whole = None
         self.fallbacks = 0
         self._check = mat.CreateColVector()
+
+    @property
+    def factor(self):
+        """K's factorization, for the next matrix of the same pattern (``factor=``); None if unused."""
+        return self.bordered.K_inv if self.bordered is not None and self.whole is None else None
 
     def _umfpack(self):
         if self.whole is None:
@@ -558,7 +663,7 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
     fails on a non-finite residual or after ``maxit`` iterations. The residual computed to accept
     a damped step is the next iteration's (one residual per iteration, not two)."""
     from ngsolve import InnerProduct, Projector, TaskManager
-    w, form = problem.w, problem.form
+    w = problem.w
     free = problem.fes.FreeDofs()
     proj = Projector(free, True)
     multipliers = _multiplier_dofs(problem)
@@ -572,21 +677,23 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
     # once the bordered solve has failed its check (a K singular by construction: rigid modes held
     # by multipliers only), the rest of this solve goes to UMFPACK without factorizing K first
     method = LINEAR_SOLVER
+    factor = problem.factorization.get("K")
     for it in range(1, maxit + 1):
         with TaskManager():
             t0 = time.perf_counter()
             if not r_current:
-                form.Apply(w.vec, r)
+                problem.residual(r)
                 r.data = proj * r
             rnorm = r.Norm()
             t1 = time.perf_counter()
             if not math.isfinite(rnorm):
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
-            form.AssembleLinearization(w.vec)
+            mat = problem.linearize()
             t2 = time.perf_counter()
-            solver = SaddleSolver(form.mat, free, multipliers, method)
+            solver = SaddleSolver(mat, free, multipliers, method, factor)
             t3 = time.perf_counter()
             solver.solve(r, du)
+            factor = problem.factorization["K"] = solver.factor
             timings["fallbacks"] += solver.fallbacks
             if solver.fallbacks:
                 method = "umfpack"
@@ -609,7 +716,7 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
         # energy): halve the update while |r| grows; near the solution the full step is taken
         for _ in range(MAX_DAMPING):
             with TaskManager():
-                form.Apply(w.vec, trial)
+                problem.residual(trial)
                 trial.data = proj * trial
             trial_norm = trial.Norm()
             if math.isfinite(trial_norm) and trial_norm < rnorm:

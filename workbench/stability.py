@@ -46,10 +46,9 @@ def constrained_eigenvalues(problem: "Problem", count: int = 3) -> dict:
 
     from .mechanics import SaddleSolver, _multiplier_dofs
 
-    form, w = problem.form, problem.w
+    w = problem.w
     with TaskManager():
-        form.AssembleLinearization(w.vec)
-        solver = SaddleSolver(form.mat, problem.fes.FreeDofs(), _multiplier_dofs(problem))
+        solver = SaddleSolver(problem.linearize(), problem.fes.FreeDofs(), _multiplier_dofs(problem))
     free = np.array(problem.fes.FreeDofs(), dtype=bool)
     u_range = problem.fes.Range(0) if len(problem.components) else range(problem.fes.ndof)
     u_dofs = u_range.start + np.flatnonzero(free[u_range.start:u_range.stop])
