@@ -52,11 +52,11 @@ def test_patch_homogeneous_active_strain_is_stress_free(material, formulation):
 
 
 def _residual_and_matrix(problem):
-    """The residual and the Newton matrix (dense, symmetric storage's lower half) at the current state."""
+    """The residual and the Newton matrix (a sparse copy: CSR() views NGSolve's arrays) at the current state."""
     import scipy.sparse as sp
     r = problem.w.vec.CreateVector()
     problem.residual(r)
-    return r.FV().NumPy().copy(), sp.csr_matrix(problem.linearize().CSR()).toarray()
+    return r.FV().NumPy().copy(), sp.csr_matrix(problem.linearize().CSR()).copy()
 
 
 def _closed_form_against_symbolic(monkeypatch, scene, mesh, active, targets, state, **constraints):
@@ -71,7 +71,7 @@ def _closed_form_against_symbolic(monkeypatch, scene, mesh, active, targets, sta
         problem.w.vec.FV().NumPy()[:] = state(problem)
         out.append(_residual_and_matrix(problem))
     (r1, K1), (r2, K2) = out
-    return np.abs(r1 - r2).max() / np.abs(r2).max(), np.abs(K1 - K2).max() / np.abs(K2).max()
+    return np.abs(r1 - r2).max() / np.abs(r2).max(), abs(K1 - K2).max() / abs(K2).max()
 
 
 @pytest.mark.parametrize("material", ["svk", "neo_hookean"])

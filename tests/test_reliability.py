@@ -15,9 +15,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SLOW_MESH = ["geometries/ellipsoid.toml", "--set", "order=1", "--set", "mesh.maxh=2.2", "--no-files"]
 
 
+def _interactive_signals():
+    """In the child before exec: SIGINT as an interactive shell gives it. A process that inherits an
+    ignored SIGINT keeps ignoring it (Python installs its KeyboardInterrupt handler only over the
+    default), and this pytest worker may have been left so by an earlier test (measured in the full
+    suite: SIGINT was SIG_IGN in the worker, the SIGINT case ran into its 60 s timeout; alone it passes)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(args, **kwargs):
     return subprocess.Popen([sys.executable, "-m", "workbench.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kwargs)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_interactive_signals, **kwargs)
 
 
 def wait_for_child(proc, timeout=60):
