@@ -242,6 +242,7 @@ class Problem:
     # the rigid-mode multipliers' terms, bilinear and independent of the state: assembled once and
     # added to the residual and the Newton matrix (same sparsity pattern as ``form``'s), or None
     rigid_form: "BilinearForm | None" = None
+    rigid_pattern_checked: bool = False
     # K's sparse Cholesky, kept from one Newton solve to the next: the matrix is re-assembled in place,
     # so its fill-reducing ordering holds and only the numbers are factorized again
     factorization: dict = field(default_factory=dict)
@@ -256,6 +257,11 @@ class Problem:
         """The Newton matrix (the Lagrangian's Hessian) at ``w``, assembled into ``form.mat``."""
         self.form.AssembleLinearization(self.w.vec)
         if self.rigid_form is not None:
+            if not self.rigid_pattern_checked:  # at the first matrix: the first time both exist
+                if not _same_pattern(self.form.mat, self.rigid_form.mat):  # pragma: no cover - one graph per space
+                    raise MechanicsError("the rigid-mode terms' matrix has another sparsity pattern than the "
+                                         "Newton matrix")
+                self.rigid_pattern_checked = True
             self.form.mat.AsVector().data += self.rigid_form.mat.AsVector()
         return self.form.mat
 
@@ -421,8 +427,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         # the rigid multipliers' terms lambda_r m_r(u) are bilinear and do not depend on the state:
         # one matrix, assembled once (not in the bulk's integrand: with the multipliers' proxies in
         # it NGSolve integrates the straight elements two orders higher, another discretization)
-        modes_u, modes_v = rigid_modes(u), rigid_modes(v)
         if rotations:
+            modes_u, modes_v = rigid_modes(u), rigid_modes(v)
             rigid_form = BilinearForm(fes, symmetric=True)
             rigid_form += sum(parts[names[r]] * modes_v[r] + tests[names[r]] * modes_u[r] for r in rotations) * dx
 
@@ -458,9 +464,6 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         form += Variation(lagrangian * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
     if rigid_form is not None:
         rigid_form.Assemble()
-        form.AssembleLinearization(w.vec)
-        if not _same_pattern(form.mat, rigid_form.mat):  # pragma: no cover - NGSolve builds one graph per space
-            raise MechanicsError("the rigid-mode terms' matrix has another sparsity pattern than the Newton matrix")
     reference_volume = Integrate(CF(1.0) * dx, mesh)
     if targets is None:
         targets = {name: 1.0 for name in active.parameters}
