@@ -248,3 +248,100 @@ def test_an_estimate_that_would_not_fit_in_memory_is_refused_and_the_study_goes_
     with pytest.raises(BudgetError, match=r"facet system has \d+ dofs"):
         estimators.estimate("equilibrated", angular_potential(scene, mesh=mr), mr.mesh, 1)
     write_csv(rows, Path(tempfile.mkdtemp()) / "study.csv")  # a row with a note writes
+
+
+def test_smoothness_ratio_from_three_projections_is_the_one_from_every_degree():
+    """smoothness_ratio projects each element onto its own degrees p-1, p-2, p-3 only; with every
+    element projected onto every degree 0..p_max-1 (its definition, module docstring) the ratios are
+    the same: the projections are nested, so c_k needs no other degree."""
+    from ngsolve import GridFunction, InnerProduct, Integrate, VectorL2
+
+    from workbench.estimators import smoothness_ratio
+
+    scene, mesh, _ = sphere_solve(2, 0)
+    rng = np.random.default_rng(3)
+    orders = rng.integers(2, 6, mesh.ne)  # 2..5, mixed neighbours
+    sol = solve_laplace(mesh, 2, {"outer": 0.25, "inner": -0.25}, scene.solver, element_orders=orders)
+    p_max = int(orders.max())
+    c, previous = [], None
+    for k in range(p_max):
+        gk = GridFunction(VectorL2(mesh, order=k))
+        gk.Set(sol.gradient)
+        d = gk if previous is None else gk - previous
+        c.append(np.sqrt(np.maximum(np.asarray(Integrate(InnerProduct(d, d), mesh, element_wise=True,
+                                                         order=2 * p_max)), 0.0)))
+        previous = gk
+    c = np.array(c)
+    idx = np.arange(mesh.ne)
+    reference = c[orders - 1, idx] / c[orders - 2, idx]
+    ratio = smoothness_ratio(sol, mesh, orders)
+    # round-off of the projections (measured 6e-12 on 6 806 tets); the marking compares with 0.5
+    assert np.allclose(ratio, reference, rtol=1e-8, atol=1e-12)
+    assert np.median(reference) > 1e-3  # ratios of real parts, not round-off set to zero
+
+
+def test_a_variable_order_space_from_its_most_common_order_is_the_one_from_its_largest():
+    """variable_order_space creates the space at the order most nodes have and sets only the others
+    (one Python call per node is the cost); the space and the solution are those of the largest
+    order lowered node by node."""
+    from ngsolve import CELL, EDGE, FACE, H1, NodeId
+
+    from workbench.potentials import node_orders, variable_order_space
+
+    scene, mesh, _ = sphere_solve(2, 0)
+    orders = np.where(np.arange(mesh.ne) % 7 == 0, 5, 2)
+    fes = variable_order_space(H1, mesh, 2, orders)
+    assert fes.ndof > H1(mesh, order=2).ndof  # created at order 2 (the most common), raised to 5
+    nodes = node_orders(mesh, orders)
+    lowered = H1(mesh, order=5)
+    for kind, node in (("cell", CELL), ("edge", EDGE), ("face", FACE)):
+        for nr, p in enumerate(nodes[kind].tolist()):
+            lowered.SetOrder(NodeId(node, nr), p)
+    lowered.Update()
+    assert fes.ndof == lowered.ndof
+    assert all(fes.GetOrder(NodeId(CELL, i)) == lowered.GetOrder(NodeId(CELL, i)) for i in range(mesh.ne))
+    assert all(fes.GetOrder(NodeId(FACE, i)) == lowered.GetOrder(NodeId(FACE, i)) for i in range(mesh.nface))
+
+
+# the slit Table 1 shell with openings at 0.965 a: its scene mesh (6 806 tets, curvature safety 1.5
+# after one regeneration) folds 8 elements curved at order 3 and none at 2, 4, 5, 6 (measured)
+TIGHT_THETA = {"kind": "ellipsoid", "order": 2, "geometry": {"slit": True, "pole_cut": 0.965},
+               "mesh": {"curvature_safety": 1.0, "min_layers": 1}, "study": {"potential": "theta"}}
+
+
+def test_a_geometry_an_order_higher_saves_a_mesh_that_folds_at_the_elements_order():
+    from workbench.meshing import curve_without_folds, curved_quality
+    from workbench.studies import convergence_study
+
+    scene = scene_from_dict(dict(TIGHT_THETA, study=dict(TIGHT_THETA["study"], orders=[2, 3])))
+    mesh = mesh_scene(scene).mesh
+    mesh.Curve(3)
+    assert curved_quality(mesh, 3)["inverted_elements"] > 0  # the case this is for
+    assert curve_without_folds(mesh, 3) == 4
+    assert curved_quality(mesh, 4)["inverted_elements"] == 0
+    assert curve_without_folds(mesh, 3, highest=3) is None  # nothing above allowed: no way out
+    # uniform p keeps the scene's mesh (before: generated again fold-free at every order, 38 678 tets)
+    rows = convergence_study(scene, ("p",), progress=lambda *_: None)
+    assert [r["geometry_order"] for r in rows] == [2, 4]
+    assert {r["ne"] for r in rows} == {mesh.ne}
+    assert all(r["curved_inverted_elements"] == 0 for r in rows)
+    assert rows[1]["error_h1"] < 0.5 * rows[0]["error_h1"]  # measured 0.64 -> 0.18
+
+
+def test_hp_keeps_the_parent_mesh_where_bisected_children_fold():
+    """With nothing judged smooth (threshold 1e-6) the hp loop bisects every marked element; on the
+    tight openings the 42 bisected rim elements fold at geometry orders 2, 3 and 4 (measured). It
+    then keeps the parent mesh and raises those elements' orders instead of meshing the shell again
+    (a new mesh loses the orders)."""
+    from workbench.studies import study_problem
+
+    scene = scene_from_dict(TIGHT_THETA)
+    solve, exact = study_problem(scene)
+    rows = adaptive_solve(scene, lambda m, orders: solve(m, 2, orders), exact=exact, hp=True, max_steps=2,
+                          smooth_threshold=1e-6, estimator="equilibrated_fast", progress=lambda *_: None)
+    first, second = rows
+    assert first["h_refined"] > 0 and first["p_refined"] == 0
+    assert second["bisections_undone"] == 1 and second["remeshes"] == 0
+    assert second["ne"] == first["ne"] and second["order"] == 3 and second["ndof"] > first["ndof"]
+    assert second["curved_inverted_elements"] == 0
+    assert second["error_h1"] < first["error_h1"]  # measured 0.639 -> 0.453

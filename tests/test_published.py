@@ -380,3 +380,97 @@ def test_furrow_benchmark_curve(label):
     new = bench.run_curve(label_, overrides, contact, volume, StageCache())
     assert [r["load"] for r in new["rows"]] == pytest.approx([r["load"] for r in row["rows"]], rel=1e-12)
     assert [r["depth_um"] for r in new["rows"]] == pytest.approx([r["depth_um"] for r in row["rows"]], rel=1e-5, abs=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# error against run time (benchmarks/error_vs_time.py): goal G-P3 on the hardest scene
+
+def _error_vs_time_scene(name, strategies, max_steps=None):
+    """The benchmark's study of scene ``name``, for ``strategies`` only (and at most ``max_steps``
+    adaptive steps), recomputed."""
+    from workbench import scene_from_dict
+    from workbench.studies import convergence_study
+
+    bench = benchmark("error_vs_time")
+    study = dict(bench.STUDY, kind="all", **bench.EXTRA.get(name, {}))
+    if max_steps is not None:
+        study["max_steps"] = max_steps
+    scene = scene_from_dict(dict(bench.SCENES[name], study=study))
+    return convergence_study(scene, strategies, progress=lambda *_: None)
+
+
+def _check_study_rows(new, stored):
+    assert [r["ndof"] for r in new] == [r["ndof"] for r in stored]
+    assert [r["order"] for r in new] == [r["order"] for r in stored]
+    for a, b in zip(new, stored):
+        # the same meshes and orders; the true error of a direct (hp: condensed) solve to 1e-9
+        assert a["error_h1"] == pytest.approx(b["error_h1"], rel=1e-6)
+
+
+def test_g_p3_hp_rows_of_the_tight_theta_scene():
+    """The hp rows of error_vs_time.json on the hardest scene, up to the first one below the
+    relative energy error 1e-6 (step 3, 43 739 dofs), recomputed: the same dofs, orders and errors."""
+    stored = [r for r in published("error_vs_time")["ellipsoid_theta_tight"]["rows"] if r["strategy"] == "hp"]
+    new = _error_vs_time_scene("ellipsoid_theta_tight", ("hp",), max_steps=4)
+    _check_study_rows(new, stored[:4])
+    assert new[-1]["error_h1"] ** 2 / new[-1]["energy"] <= 1e-6
+
+
+@pytest.mark.slow  # uniform p to order 7 (445 039 dofs): ~3 min with its estimates
+def test_g_p3_uniform_p_rows_of_the_tight_theta_scene():
+    stored = [r for r in published("error_vs_time")["ellipsoid_theta_tight"]["rows"] if r["strategy"] == "p"]
+    _check_study_rows(_error_vs_time_scene("ellipsoid_theta_tight", ("p",)), stored)
+
+
+def test_g_p3_verdict_follows_the_stored_rows():
+    """The G-P3 table of error_vs_time.json (and README's quote of it) is what the stored rows give:
+    hp against the uniform strategy that reaches each target first."""
+    bench = benchmark("error_vs_time")
+    report = published("error_vs_time")["ellipsoid_theta_tight"]
+    times = {}
+    for strategy in bench.STRATEGIES:
+        rows = [r for r in report["rows"] if r["strategy"] == strategy]
+        times[strategy] = {}
+        for target in bench.TARGETS:
+            hit = bench.first_reaching(rows, "rel_error", target)
+            times[strategy][f"{target:.0e}"] = None if hit is None else {
+                "wall_s": hit["wall_s"], "ndof": hit["ndof"], "order": hit["order"]}
+    assert bench.g_p3(times) == report["g_p3"]
+    g = report["g_p3"]["1e-06"]
+    assert g["met"] and g["best_uniform"] == "p"
+    readme = (ROOT / "README.md").read_text()
+    hp, p = times["hp"]["1e-06"], times["p"]["1e-06"]
+    quote = (f"{hp['ndof']:,} dofs in {hp['wall_s']:.1f} s against uniform p's {p['ndof']:,} in "
+             f"{p['wall_s']:.1f} s").replace(",", " ")
+    text = " ".join(readme.split())
+    assert quote in text
+    far = report["time_to"]
+    assert (f"to 1e-8 with {far['hp']['1e-08']['ndof']:,} dofs in {far['hp']['1e-08']['wall_s']:.1f} s against "
+            f"{far['p']['1e-08']['ndof']:,} in {far['p']['1e-08']['wall_s']:.1f} s").replace(",", " ") in text
+    ratios = {t: report["g_p3"][t] for t in ("1e-04", "1e-06", "1e-08")}
+    assert (f"({ratios['1e-06']['dof_ratio']:.1f}x fewer dofs, {ratios['1e-06']['time_ratio']:.1f}x faster)"
+            f"") in text
+    assert f"({ratios['1e-08']['dof_ratio']:.1f}x, {ratios['1e-08']['time_ratio']:.1f}x)" in text
+    assert not ratios["1e-04"]["met"] and f"not yet at 1e-4 ({ratios['1e-04']['dof_ratio']:.1f}x fewer dofs)" in text
+
+
+def test_readme_error_vs_time_verdicts_are_the_benchmark():
+    """README's verdicts on the smooth scenes: uniform h or p first at every target, the times p
+    needs to 1e-6, hp's dof and time ratios there, and adaptive h's dofs against uniform h."""
+    text = " ".join((ROOT / "README.md").read_text().split())
+    report = published("error_vs_time")
+    smooth = ("ellipsoid", "bean", "ellipsoid_theta")
+    for name in smooth:
+        for target, g in report[name]["g_p3"].items():
+            assert g is None or not g["met"]
+            if g is not None and target != "1e-04":
+                assert g["best_uniform"] == "p"
+    p_times = [report[n]["time_to"]["p"]["1e-06"]["wall_s"] for n in smooth]
+    assert (f"p reaches 1e-6 on the Table 1 ellipsoid in {p_times[0]:.1f} s, on the bean in {p_times[1]:.1f} s "
+            f"and for Vθ at openings 0.95 a in {p_times[2]:.1f} s") in text
+    dofs = [report[n]["g_p3"]["1e-06"]["dof_ratio"] for n in smooth]
+    times = [1 / report[n]["g_p3"]["1e-06"]["time_ratio"] for n in smooth]
+    assert (f"hp needs {min(dofs):.1f}-{max(dofs):.1f}x fewer dofs there but {min(times):.1f}-{max(times):.1f}x "
+            "the time") in text
+    adaptive = [report[n]["dof_ratio_over_h"]["adaptive"]["ratio"] for n in report]
+    assert f"it needs {min(adaptive):.2f}-{max(adaptive):.2f}x the dofs of uniform h" in text

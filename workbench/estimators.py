@@ -65,17 +65,23 @@ def equilibrated_estimator(solution, mesh, order: int, element_orders=None, flux
     from ngsolve import (BitArray, BilinearForm, FacetFESpace, GridFunction, HDiv, InnerProduct, Integrate,
                          L2, LinearForm, Preconditioner, TaskManager, div, dx, specialcf)
 
-    from .potentials import rx
+    from .potentials import most_common_order, node_orders, rx, set_element_orders
 
     if element_orders is not None:
         order = int(max(element_orders))
     flux_order = max(order + flux_shift, 0)
     dirichlet = "|".join(rx(f) for f in getattr(solution, "dirichlet", ()))
-    V = HDiv(mesh, order=flux_order, discontinuous=True, hodivfree=True)
+    if element_orders is None:
+        V = HDiv(mesh, order=flux_order, discontinuous=True, hodivfree=True)
+        F = FacetFESpace(mesh, order=flux_order, dirichlet=dirichlet)
+    else:  # each cell its own order, each face the largest around it
+        nodes = node_orders(mesh, np.maximum(np.asarray(element_orders) + flux_shift, 0))
+        facet = "face" if mesh.dim == 3 else "edge"
+        V = HDiv(mesh, order=most_common_order(nodes), discontinuous=True, hodivfree=True)
+        set_element_orders(V, mesh, None, nodes, kinds=("cell", facet))
+        F = FacetFESpace(mesh, order=most_common_order({facet: nodes[facet]}), dirichlet=dirichlet)
+        set_element_orders(F, mesh, None, nodes, kinds=(facet,))
     Q = L2(mesh, order=0)
-    F = FacetFESpace(mesh, order=flux_order, dirichlet=dirichlet)
-    if element_orders is not None:
-        _set_flux_orders(V, F, mesh, np.maximum(np.asarray(element_orders) + flux_shift, 0))
     X = V * Q * F
     (s, q, lam), (t, r, mu) = X.TnT()
     n = specialcf.normal(mesh.dim)
@@ -124,23 +130,6 @@ def equilibrated_estimator(solution, mesh, order: int, element_orders=None, flux
 FACET_DIRECT_LIMIT = 300_000
 # facet dofs above which a system that must be factorized (no Dirichlet face) is refused
 FACET_DIRECT_MAX = 800_000
-
-
-def _set_flux_orders(V, F, mesh, element_orders) -> None:
-    """Per-element orders of the flux spaces: each cell its own, each face the largest around it."""
-    from ngsolve import CELL, FACE, NodeId, VOL
-
-    faces = {}
-    for el in mesh.Elements(VOL):
-        p = int(element_orders[el.nr])
-        V.SetOrder(NodeId(CELL, el.nr), p)
-        for fc in el.faces:
-            faces[fc.nr] = max(faces.get(fc.nr, 0), p)
-    for nr, p in faces.items():
-        V.SetOrder(NodeId(FACE, nr), p)
-        F.SetOrder(NodeId(FACE, nr), p)
-    V.Update()
-    F.Update()
 
 
 def zz_estimator(solution, mesh, order: int, element_orders=None):
@@ -196,28 +185,39 @@ def refine_marked(mesh, mask: np.ndarray, order: int, element_orders=None):
 
 
 def smoothness_ratio(solution, mesh, element_orders) -> np.ndarray:
-    """r_T = c_{p-1} / c_{p-2} per element (module docstring): small where V_h is locally smooth."""
-    from ngsolve import GridFunction, InnerProduct, Integrate, TaskManager, VectorL2
+    """r_T = c_{p-1} / c_{p-2} per element (module docstring): small where V_h is locally smooth.
+    Three element-wise projections of grad V_h, each element onto its own degrees p_T - 1, p_T - 2
+    and p_T - 3 (variable-order L2 spaces): the projections are nested, so c_k = ||g_k - g_{k-1}||
+    needs no other degree (projecting every element onto every degree up to the largest cost 4.5 s
+    on 6 806 tets with a few at p = 6, measured)."""
+    from ngsolve import GridFunction, InnerProduct, Integrate, L2, TaskManager
 
-    p_max = int(max(element_orders))
-    contributions = []
-    previous = None
+    from .potentials import most_common_order, set_element_orders
+
+    p = np.asarray(element_orders, dtype=np.int64)
+    q = 2 * int(p.max())
+
+    def projection(shift):
+        degrees = np.maximum(p - shift, 0)
+        nodes = {"cell": degrees}
+        space = L2(mesh, order=most_common_order(nodes))
+        set_element_orders(space, mesh, None, nodes, kinds=("cell",))
+        g = GridFunction(space ** mesh.dim)
+        g.Set(solution.gradient)  # L2 spaces: Set is the element-wise L2 projection
+        return g
+
+    def norms(cf):
+        return np.sqrt(np.maximum(np.asarray(Integrate(InnerProduct(cf, cf), mesh, element_wise=True, order=q)), 0.0))
+
     with TaskManager():
-        for k in range(p_max):
-            gk = GridFunction(VectorL2(mesh, order=k))
-            gk.Set(solution.gradient)  # L2 spaces: Set is the element-wise L2 projection
-            d = gk if previous is None else gk - previous
-            contributions.append(np.sqrt(np.maximum(np.asarray(
-                Integrate(InnerProduct(d, d), mesh, element_wise=True, order=2 * p_max)), 0.0)))
-            previous = gk
-    c = np.array(contributions)  # (p_max, ne)
-    idx = np.arange(c.shape[1])
-    p = np.asarray(element_orders)
-    top, below = c[p - 1, idx], c[np.maximum(p - 2, 0), idx]
-    scale = np.sqrt((c ** 2).sum(axis=0))  # ~ ||grad V_h||_T
+        g1, g2, g3 = projection(1), projection(2), projection(3)
+        top = norms(g1 - g2)                                    # c_{p-1}
+        below = np.where(p >= 3, norms(g2 - g3), norms(g2))     # c_{p-2}; g_{-1} = 0 where p = 2
+        scale = norms(g1)                                       # ~ ||grad V_h||_T
     # a top part at round-off level is resolved (ratio 0), whatever the part below it is
     resolved = top <= 1e-10 * scale
-    return np.where(resolved, 0.0, top / np.maximum(below, 1e-300))
+    ratio = np.where(resolved, 0.0, top / np.maximum(below, 1e-300))
+    return np.where(p >= 2, ratio, 1.0)  # p = 1 has a single part: no decay to judge, not smooth
 
 
 def element_sizes(mesh) -> tuple[np.ndarray, np.ndarray]:
@@ -280,10 +280,10 @@ def adaptive_solve(scene, solve, exact=None, estimator: str = "equilibrated", bu
     curved-element quality, the scene's quantities) are computed outside it."""
     import gc
 
-    from ngsolve import CF, Integrate, InnerProduct
+    from ngsolve import CF, Integrate, InnerProduct, Mesh
 
     from .errors import BudgetError
-    from .meshing import curved_quality, mesh_scene
+    from .meshing import curve_without_folds, curved_quality, mesh_scene
 
     rows = []
     t0 = time.perf_counter()
@@ -292,7 +292,8 @@ def adaptive_solve(scene, solve, exact=None, estimator: str = "equilibrated", bu
     cost = time.perf_counter() - t0
     order = scene.order
     orders = np.full(mesh.ne, order, dtype=int) if hp else None
-    remeshes = 0
+    geometry_order = order  # the curving's order: the highest element order, or above it where that folds
+    remeshes = kept_parent = 0
 
     def remesh(old, centroids, sizes, curve_order):
         """A new mesh whose mean edge is ``sizes`` at ``centroids``, at the curvature safety the old
@@ -316,11 +317,12 @@ def adaptive_solve(scene, solve, exact=None, estimator: str = "equilibrated", bu
         t_est = time.perf_counter() - t1
         cost += time.perf_counter() - t0
         row = {"step": step, "ne": mesh.ne, "ndof": sol.ndof, "estimate": eta, "estimator": estimator,
-               "order": p_max, "remeshes": remeshes, "assemble_s": sol.timings.get("assemble", 0.0),
+               "order": p_max, "geometry_order": geometry_order, "remeshes": remeshes,
+               "bisections_undone": kept_parent, "assemble_s": sol.timings.get("assemble", 0.0),
                "solve_s": sol.timings.get("solve", 0.0), "estimate_s": t_est,
                "volume": Integrate(CF(1), mesh, order=2 * p_max),
                "energy": Integrate(InnerProduct(sol.gradient, sol.gradient), mesh, order=2 * p_max),
-               **{f"curved_{k}": v for k, v in curved_quality(mesh, p_max).items()}}
+               **{f"curved_{k}": v for k, v in curved_quality(mesh, geometry_order).items()}}
         if orders is not None:
             row["mean_order"] = float(orders.mean())
         if exact is not None:
@@ -344,23 +346,45 @@ def adaptive_solve(scene, solve, exact=None, estimator: str = "equilibrated", bu
             row["p_refined"], row["h_refined"] = int(raise_order.sum()), int(marked.sum())
         del sol
         gc.collect()  # the variable-order spaces of this step go before the mesh changes
-        curve_order = order if orders is None else int(orders.max())
+        top = order if orders is None else int(orders.max())
+        parent = None
         if marked.any():
             centroids, sizes = element_sizes(mesh)
             target = np.where(marked, sizes / 2, sizes)
             orders_before = orders
-            orders = refine_marked(mesh, marked, curve_order, orders)
-        elif curve_order > p_max:
+            if orders is not None:  # hp: the mesh before the bisection, in case its children fold
+                parent = (mesh.ngmesh.Copy(), geometry_order)
+            orders = refine_marked(mesh, marked, top, orders)
+            geometry_order = top
+        elif top > geometry_order:
             (centroids, target), orders_before = element_sizes(mesh), orders
-            mesh.Curve(curve_order)  # the geometry follows the highest order
+            mesh.Curve(top)  # the geometry follows the highest order
+            geometry_order = top
         else:
             target = None
-        if target is not None and curved_quality(mesh, curve_order)["inverted_elements"]:
-            # bisected or re-curved elements fold: generate the shell again with these local sizes
-            new = remesh(mr, centroids, target, curve_order)
-            if orders is not None:
-                orders = transfer_orders(orders_before, centroids, new.mesh)
-            mr, mesh = new, new.mesh
-            remeshes += 1
+        if target is not None and curved_quality(mesh, geometry_order)["inverted_elements"]:
+            # bisected or re-curved elements fold: a geometry an order or two higher often does not
+            # (meshing.curve_without_folds); else generate the shell again with these local sizes
+            higher = curve_without_folds(mesh, geometry_order + 1)
+            raisable = None if parent is None else marked & (orders_before < max_order)
+            if higher is not None:
+                geometry_order = higher
+            elif raisable is not None and raisable.any():
+                # hp: a remesh throws the orders away (measured on V_theta at 0.965 a: 4 bisected
+                # rim elements folded, the new mesh had 5.7x the elements and the step took 40 s);
+                # keep the parent mesh and raise these elements' orders instead
+                mesh = Mesh(parent[0])
+                orders = orders_before + raisable
+                geometry_order = curve_without_folds(mesh, int(orders.max()))
+                if geometry_order is None:  # the parent's own curving did not fold
+                    geometry_order = parent[1]
+                    mesh.Curve(geometry_order)
+                kept_parent += 1
+            else:
+                new = remesh(mr, centroids, target, geometry_order)
+                if orders is not None:
+                    orders = transfer_orders(orders_before, centroids, new.mesh)
+                mr, mesh = new, new.mesh
+                remeshes += 1
         cost += time.perf_counter() - t0
     return rows

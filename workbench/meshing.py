@@ -91,6 +91,27 @@ def curved_quality(mesh: "Mesh", order: int) -> dict:
             "sampled_elements": int(near.sum())}
 
 
+# how many orders above the elements' own a geometry may be curved where the elements' own order folds
+SUPERPARAMETRIC_STEPS = 2
+
+
+def curve_without_folds(mesh: "Mesh", order: int, highest: int | None = None) -> int | None:
+    """Curve ``mesh`` at the lowest order from ``order`` to ``highest`` (default ``order`` +
+    SUPERPARAMETRIC_STEPS) whose curved elements do not fold (:func:`curved_quality`); returns that
+    order, or None when every one folds (the mesh is left curved at ``order``). A geometry of higher
+    order than the elements is at least as accurate (the error of the curved boundary falls with its
+    own order); folding is not monotone in the order (measured on the slit Table 1 shell with
+    openings at 0.965 a, 6 806 tets: 8 folds at order 3, none at 2, 4, 5, 6), so one order up often
+    saves a finer mesh (there: 38 678 tets)."""
+    highest = order + SUPERPARAMETRIC_STEPS if highest is None else highest
+    for geometry in range(order, max(highest, order) + 1):
+        mesh.Curve(geometry)
+        if curved_quality(mesh, geometry)["inverted_elements"] == 0:
+            return geometry
+    mesh.Curve(order)
+    return None
+
+
 def _triangle_lattice(m: int):
     from .sampling import reference_triangle_lattice
     return reference_triangle_lattice(m)

@@ -27,7 +27,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["LaplaceSolution", "ThicknessPotential", "AngularPotential", "solve_laplace", "laplace_problem", "exact_errors",
            "thickness_potential", "angular_potential", "axial_potential", "meridional_potential",
-           "face_potentials", "slit_jump", "choose_method", "variable_order_space", "set_element_orders", "rx"]
+           "face_potentials", "slit_jump", "choose_method", "variable_order_space", "set_element_orders", "node_orders",
+           "most_common_order", "rx"]
 
 
 def rx(name: str) -> str:
@@ -127,12 +128,35 @@ def wirebasket_with_edges(spec: "SolverSpec", mesh: "Mesh", order: int) -> bool:
 
 def variable_order_space(space, mesh, order: int, element_orders=None, **flags):
     """``space(mesh, order=order, **flags)``; with ``element_orders`` (one int per tetrahedron) the
-    same space at the largest of them, lowered element by element (:func:`set_element_orders`)."""
+    same space with each element at its own order (:func:`set_element_orders`)."""
     if element_orders is None:
         return space(mesh, order=order, **flags)
-    fes = space(mesh, order=int(max(element_orders)), **flags)
-    set_element_orders(fes, mesh, element_orders)
+    nodes = node_orders(mesh, element_orders)
+    fes = space(mesh, order=most_common_order(nodes), **flags)
+    set_element_orders(fes, mesh, element_orders, nodes)
     return fes
+
+
+def node_orders(mesh, element_orders) -> dict:
+    """{"cell", "edge", "face"} -> order arrays: each element its own order, each edge and face the
+    largest order of the elements around it (the maximum rule keeps every element's full polynomial
+    space and the space conforming)."""
+    orders = np.asarray(element_orders, dtype=np.int64)
+    el_edges, el_faces = element_topology(mesh)
+    edge_order = np.zeros(mesh.nedge, dtype=np.int64)
+    np.maximum.at(edge_order, el_edges.ravel(), np.repeat(orders, el_edges.shape[1]))
+    out = {"cell": orders, "edge": edge_order}
+    if mesh.dim == 3:
+        face_order = np.zeros(mesh.nface, dtype=np.int64)
+        np.maximum.at(face_order, el_faces.ravel(), np.repeat(orders, el_faces.shape[1]))
+        out["face"] = face_order
+    return out
+
+
+def most_common_order(nodes: dict) -> int:
+    """The order most nodes have: a space created at it needs the fewest SetOrder calls (one Python
+    call per node is the slow part: 170 000 calls took 0.64 s, measured)."""
+    return int(np.argmax(np.bincount(np.concatenate(list(nodes.values())))))
 
 
 _TOPOLOGY: dict = {}
@@ -153,28 +177,22 @@ def element_topology(mesh) -> tuple[np.ndarray, np.ndarray]:
     return _TOPOLOGY[key]
 
 
-def set_element_orders(fes, mesh, element_orders) -> None:
-    """Variable polynomial order: each element gets ``element_orders[el.nr]``, each edge and face
-    the largest order of the elements around it (the maximum rule keeps every element's full
-    polynomial space and the space conforming). Call on a fresh space (``H1(..., order=max)``)."""
+def set_element_orders(fes, mesh, element_orders, nodes: dict | None = None,
+                       kinds: tuple[str, ...] = ("cell", "edge", "face")) -> None:
+    """Variable polynomial order (:func:`node_orders`) on ``fes``, on the node ``kinds`` that carry
+    its dofs; only the nodes whose order differs from the space's own are set (an order above it is
+    fine too: NGSolve's Update takes the largest)."""
     from ngsolve import CELL, EDGE, FACE, NodeId
 
-    orders = np.asarray(element_orders, dtype=np.int64)
-    el_edges, el_faces = element_topology(mesh)
-    edge_order = np.zeros(mesh.nedge, dtype=np.int64)
-    face_order = np.zeros(mesh.nface, dtype=np.int64)
-    np.maximum.at(edge_order, el_edges.ravel(), np.repeat(orders, el_edges.shape[1]))
-    np.maximum.at(face_order, el_faces.ravel(), np.repeat(orders, el_faces.shape[1]))
-    cell = CELL if mesh.dim == 3 else FACE
-    for nr, p in enumerate(orders.tolist()):
-        fes.SetOrder(NodeId(cell, nr), p)
-    for nr, p in enumerate(edge_order.tolist()):
-        if p:
-            fes.SetOrder(NodeId(EDGE, nr), p)
-    if mesh.dim == 3:
-        for nr, p in enumerate(face_order.tolist()):
-            if p:
-                fes.SetOrder(NodeId(FACE, nr), p)
+    nodes = node_orders(mesh, element_orders) if nodes is None else nodes
+    base = fes.globalorder
+    node_types = {"cell": CELL if mesh.dim == 3 else FACE, "edge": EDGE, "face": FACE}
+    for kind in kinds:
+        if kind not in nodes:
+            continue
+        node, orders = node_types[kind], nodes[kind]
+        for nr in np.flatnonzero(orders != base).tolist():
+            fes.SetOrder(NodeId(node, nr), int(orders[nr]))
     fes.Update()
 
 

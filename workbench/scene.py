@@ -178,14 +178,19 @@ class StudySpec:
     levels: tuple = (0, 1)
     sigma_inner: float = 1.0
     sigma_outer: float = -0.9
-    bulk: float = 0.5            # Dörfler parameter of the adaptive loop
+    bulk: float = 0.5            # Dörfler parameter of the adaptive h loop
+    # ... of the hp loop: one more order cuts a smooth element's error by its decay ratio r_T, so
+    # marking nearly all of the error costs few more dofs and saves steps (V_theta at openings
+    # 0.965 a, measured: bulk 0.5 reached the H1 error 3.3e-2 in 6 steps, 36 186 dofs, 17.3 s; 0.9
+    # reached 2.4e-2 in 3 steps, 41 807 dofs, 11.5 s)
+    hp_bulk: float = 0.9
     max_ndof: int = 200_000      # adaptive stopping: dof budget
     max_steps: int = 8           # ... step budget
     time_budget: float = 120.0   # ... seconds
     tol: float = 0.0             # ... estimated H1 error
     smooth_threshold: float = 0.5  # hp: raise the order where the decay ratio r_T is below this
     max_order: int = 6           # hp: order cap
-    estimator: str = "equilibrated"  # or "zz" (cheaper, overestimates at high order)
+    estimator: str = "equilibrated"  # or "equilibrated_fast" (flux one order lower), "zz"
 
     def validate(self) -> None:
         if self.potential not in STUDY_POTENTIALS:
@@ -202,8 +207,9 @@ class StudySpec:
             raise SceneError(f"study.smooth_threshold = {self.smooth_threshold!r}: must be in (0, 1)")
         if isinstance(self.max_order, bool) or not isinstance(self.max_order, int) or not 2 <= self.max_order <= 8:
             raise SceneError(f"study.max_order = {self.max_order!r}: must be an integer 2..8")
-        if not 0 < self.bulk <= 1:
-            raise SceneError(f"study.bulk = {self.bulk!r}: the Dörfler parameter must be in (0, 1]")
+        for name in ("bulk", "hp_bulk"):
+            if not 0 < getattr(self, name) <= 1:
+                raise SceneError(f"study.{name} = {getattr(self, name)!r}: the Dörfler parameter must be in (0, 1]")
         if self.kind not in STUDY_KINDS:
             raise SceneError(f"study.kind = {self.kind!r}: must be one of {', '.join(STUDY_KINDS)}")
         for o in self.orders:

@@ -159,7 +159,7 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
 
     from .errors import BudgetError
     from .estimators import adaptive_solve, estimate, true_h1_error
-    from .meshing import curved_quality, mesh_scene, uniform_refine
+    from .meshing import curve_without_folds, curved_quality, mesh_scene, uniform_refine
 
     solve, exact = study_problem(scene)
     measure = study_measures(scene)
@@ -180,7 +180,7 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
                  + (f" true {row['error_h1']:.3e} eff {row['efficiency']:.2f}" if "error_h1" in row else "")
                  + f" {row['wall_s']:.2f} s")
 
-    def uniform_row(strategy, step, mesh, order, cost, mesh_s):
+    def uniform_row(strategy, step, mesh, order, cost, mesh_s, geometry_order=None):
         """Solve on ``mesh`` at ``order``; ``cost`` is the strategy's time so far (meshing included).
         The estimate is not part of a uniform strategy's cost: it is measured beside it."""
         t0 = time.perf_counter()
@@ -193,11 +193,13 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
         except BudgetError as exc:  # the solve fitted, its estimate does not: the row keeps the true error
             eta, note = float("nan"), str(exc)
             progress(f"  {strategy} step {step}: no estimate, {exc}")
-        row = {"strategy": strategy, "step": step, "order": order, "ne": mesh.ne, "ndof": sol.ndof,
+        geometry_order = order if geometry_order is None else geometry_order
+        row = {"strategy": strategy, "step": step, "order": order, "geometry_order": geometry_order,
+               "ne": mesh.ne, "ndof": sol.ndof,
                "mesh_s": mesh_s, "assemble_s": sol.timings["assemble"], "solve_s": sol.timings["solve"],
                "estimate_s": time.perf_counter() - t1, "estimate": eta, "estimator": spec.estimator,
                "energy": Integrate(InnerProduct(sol.gradient, sol.gradient), mesh, order=2 * order),
-               **{f"curved_{k}": v for k, v in curved_quality(mesh, order).items()}, "wall_s": cost}
+               **{f"curved_{k}": v for k, v in curved_quality(mesh, geometry_order).items()}, "wall_s": cost}
         if note is not None:
             row["estimate_note"] = note
         if exact is not None:
@@ -224,20 +226,29 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
             cost += refine_s
             cost = uniform_row("h", step, mesh, scene.order, cost, mesh_s if step == 0 else refine_s)
     if "p" in kinds:
-        # one mesh, fold-free at every order of the study, curved again at each
+        # the scene's mesh (the adaptive loops start from it too), curved again at each order: at the
+        # order itself, or an order or two above where that folds (meshing.curve_without_folds); if
+        # some order has no fold-free curving, a mesh fold-free at every order is generated instead
+        orders = sorted(spec.orders)
         t0 = time.perf_counter()
-        mr = mesh_scene(scene.replace(order=max(spec.orders)), check_orders=tuple(spec.orders))
+        mr = mesh_scene(scene)
+        geometry = {p: curve_without_folds(mr.mesh, p) for p in orders}
+        if None in geometry.values():
+            mr = mesh_scene(scene.replace(order=orders[-1]), check_orders=tuple(orders))
+            geometry = {p: p for p in orders}
         cost = mesh_s = time.perf_counter() - t0
-        for step, order in enumerate(sorted(spec.orders)):
+        for step, order in enumerate(orders):
             t0 = time.perf_counter()
-            mr.mesh.Curve(order)
+            mr.mesh.Curve(geometry[order])
             cost += time.perf_counter() - t0
-            cost = uniform_row("p", step, mr.mesh, order, cost, mesh_s if step == 0 else 0.0)
+            cost = uniform_row("p", step, mr.mesh, order, cost, mesh_s if step == 0 else 0.0,
+                               geometry_order=geometry[order])
     for strategy in ("adaptive", "hp"):
         if strategy not in kinds:
             continue
         steps = adaptive_solve(scene, lambda mesh, orders: solve(mesh, scene.order, orders),
-                               exact=exact, estimator=spec.estimator, bulk=spec.bulk, tol=spec.tol,
+                               exact=exact, estimator=spec.estimator,
+                               bulk=spec.hp_bulk if strategy == "hp" else spec.bulk, tol=spec.tol,
                                max_ndof=spec.max_ndof, max_steps=spec.max_steps, time_budget=spec.time_budget,
                                hp=strategy == "hp", smooth_threshold=spec.smooth_threshold,
                                max_order=spec.max_order, measure=measure, progress=lambda *_: None)
