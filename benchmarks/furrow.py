@@ -22,7 +22,7 @@ Groups (each a list of curves):
   apicobasal    contact + hard yolk + apico-basal elongation alpha_ab = 0.25, 0.5
   spin          contact +- yolk with the rotation about the AP axis left free
 
-    python benchmarks/furrow.py [GROUP ...]      # all groups: ~1 h on 2 cores
+    python benchmarks/furrow.py [GROUP|CURVE ...]   # all groups: ~1 h on 2 cores; a curve by its label
     python benchmarks/furrow.py --replay         # the tables from results/furrow.json
 
 Prints one table per curve and a summary table; writes benchmarks/results/furrow.json (merged per
@@ -149,21 +149,22 @@ def stored_curves(path: Path) -> tuple[dict, dict]:
 
 def main() -> None:
     from workbench.pipeline import StageCache
-    groups = selection(CURVES, "groups")
+    # groups or single curves by their labels
+    names = selection(list(CURVES) + [c[0] for curves in CURVES.values() for c in curves], "groups or curves")
+    todo = [(group, c) for group, curves in CURVES.items() for c in curves if group in names or c[0] in names]
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / "furrow.json"
     stored, curves = stored_curves(path)
     cache = StageCache()  # the mesh, V3 and frames once for all curves
-    for group in groups:
-        for label, overrides, contact, volume in CURVES[group]:
-            curve = run_curve(label, overrides, contact, volume, cache)
-            curve["group"] = group
-            curves[label] = curve
-            print_curve(curve)
-            path.write_text(json.dumps({"benchmark": "furrow", "machine": platform.node(), "scene": "vfi_bean_hard_yolk",
-                                        "alpha_end": ALPHA_END, "steps": STEPS,
-                                        "curves": list(curves.values())}, indent=1))
-    if not groups:
+    for group, (label, overrides, contact, volume) in todo:
+        curve = run_curve(label, overrides, contact, volume, cache)
+        curve["group"] = group
+        curves[label] = curve
+        print_curve(curve)
+        path.write_text(json.dumps({"benchmark": "furrow", "machine": platform.node(), "scene": "vfi_bean_hard_yolk",
+                                    "alpha_end": ALPHA_END, "steps": STEPS,
+                                    "curves": list(curves.values())}, indent=1))
+    if not todo:
         for c in curves.values():
             c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS)
             print_curve(c)

@@ -345,3 +345,18 @@ def test_hp_keeps_the_parent_mesh_where_bisected_children_fold():
     assert second["ne"] == first["ne"] and second["order"] == 3 and second["ndof"] > first["ndof"]
     assert second["curved_inverted_elements"] == 0
     assert second["error_h1"] < first["error_h1"]  # measured 0.639 -> 0.453
+
+
+def test_the_verdict_also_compares_at_the_smallest_error_two_strategies_reached():
+    """Uniform h stopping after two levels fixes the common target at its coarse error; the verdict
+    then also names the fastest at the smallest error two strategies reached (p's here)."""
+    from workbench.studies import verdict
+
+    def rows(strategy, points):
+        return [{"strategy": strategy, "error_h1": e, "wall_s": t} for e, t in points]
+
+    study = (rows("h", [(0.6, 1.0), (0.24, 4.0)]) + rows("p", [(0.6, 1.0), (0.18, 2.6), (7.5e-3, 22.3)])
+             + rows("hp", [(0.6, 1.1), (0.26, 1.9), (8.4e-2, 3.5), (3.2e-3, 17.1), (1.4e-3, 28.7)]))
+    text = verdict(study)
+    assert text.startswith("to the true H1 error 2.400e-01 (the smallest every strategy reached): p is fastest")
+    assert text.endswith("to 7.500e-03 (the smallest two strategies reached): hp is fastest (hp 17.10 s, p 22.30 s)")

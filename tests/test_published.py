@@ -292,6 +292,18 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     neo_contact = _furrow_curve("neo-Hookean contact")
     assert neo_contact["stopped"].startswith("limit point") and "-0.0627" in neo_contact["stopped"]
     assert round(neo_contact["max_depth_over_h"], 2) == 1.22 and round(neo_contact["end_shortening_percent"]) == 46
+    # neither constraint alone holds it: the hard yolk without the membrane folds it, stable
+    yolk = _furrow_curve("svk yolk")
+    best = max(yolk["rows"], key=lambda r: r["depth_over_h"])
+    assert yolk["stopped"] == "completed" and round(best["depth_over_h"], 2) == 1.31
+    assert round(best["apical_shortening_percent"], 1) == 52.5 and min(r["lowest_h2_over_E"] for r in yolk["rows"]) > 1.5e-3
+    free = _furrow_curve("svk free")
+    assert free["stopped"] == "completed" and round(free["max_depth_over_h"], 2) == 6.05
+    # apico-basal elongation with both: the region stays at the surface (outward by at most 0.13 µm)
+    ab = [_furrow_curve(f"svk contact+yolk alpha_ab={a}") for a in ("0.25", "0.5")]
+    assert [c["stopped"] for c in ab] == ["inversion", "Newton budget"]
+    assert [round(c["end_shortening_percent"]) for c in ab] == [48, 40]
+    assert all(-0.13 <= r["depth_um"] <= 1e-9 for c in ab for r in c["rows"])
 
 
 def _newton_row(scene, variant):

@@ -258,22 +258,32 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
 
 
 def verdict(rows: list[dict]) -> str:
-    """Which strategy reaches the smallest error every strategy reached, in the least wall time."""
+    """Which strategy reaches the smallest error every strategy reached in the least wall time, and
+    which reaches the smallest error two strategies reached (a strategy that stops early, e.g.
+    uniform h after two levels, must not decide alone at what error the others are compared)."""
     key = "error_h1" if all("error_h1" in r for r in rows) else "estimate"
     by = {}
     for r in rows:
         by.setdefault(r["strategy"], []).append(r)
     if len(by) < 2:
         return f"one strategy only ({', '.join(by)}): nothing to compare"
-    target = max(min(r[key] for r in rs) for rs in by.values())
-    reach = {}
-    for name, rs in by.items():
-        hits = [r for r in rs if r[key] <= target * (1 + 1e-12)]
-        reach[name] = min(r["wall_s"] for r in hits)
-    best = min(reach, key=reach.get)
-    others = ", ".join(f"{n} {t:.2f} s" for n, t in sorted(reach.items(), key=lambda kv: kv[1]))
-    return (f"to the {'true H1 error' if key == 'error_h1' else 'estimated H1 error'} {target:.3e} "
-            f"(the smallest every strategy reached): {best} is fastest ({others})")
+    label = "true H1 error" if key == "error_h1" else "estimated H1 error"
+
+    def fastest(target):
+        reach = {name: min(r["wall_s"] for r in rs if r[key] <= target * (1 + 1e-12))
+                 for name, rs in by.items() if min(r[key] for r in rs) <= target * (1 + 1e-12)}
+        best = min(reach, key=reach.get)
+        others = ", ".join(f"{n} {t:.2f} s" for n, t in sorted(reach.items(), key=lambda kv: kv[1]))
+        return best, others
+
+    smallest = sorted(min(r[key] for r in rs) for rs in by.values())
+    common, finer = smallest[-1], smallest[1]
+    best, others = fastest(common)
+    text = f"to the {label} {common:.3e} (the smallest every strategy reached): {best} is fastest ({others})"
+    if finer < common:
+        best, others = fastest(finer)
+        text += f"; to {finer:.3e} (the smallest two strategies reached): {best} is fastest ({others})"
+    return text
 
 
 def plot_error_vs_cost(rows: list[dict], path, potential_label: str = "V3") -> Path:
