@@ -258,7 +258,7 @@ def test_invagination_depth_converges_under_refinement():
     """The hard-yolk VFI bean's depth at P2 on the scene mesh, at P3 (on the mesh P3 curving needs:
     5 466 tets) and at P2 after one uniform refinement (20 192 tets): P3 is within the 5 % the
     morphogenesis scenes are converged to, and at least 3x closer to the refined mesh than the P2
-    preview (measured 0.6484, 0.6987, 0.7138 µm: 9.2 % and 2.1 % low, a factor 4.4; ~25 min)."""
+    preview (measured 0.6484, 0.6987, 0.7138 µm: 9.2 % and 2.1 % low, a factor 4.4; ~8 min)."""
     from workbench.pipeline import StageCache, run_scene
     depths = []
     for overrides in ([], ["order=3", "mechanics.order=3"], ["mesh.refinements=1"]):
