@@ -104,6 +104,20 @@ def dof_ratio(rows, strategy):
     return last["ndof"] / h_ndof, last["rel_estimate"]
 
 
+def time_to(rows) -> dict:
+    """strategy -> target ("1e-04", ...) -> the first row from which the relative error stays below
+    it ({wall_s, ndof, order}), or None."""
+    times = {}
+    for strategy in STRATEGIES:
+        rs = [r for r in rows if r["strategy"] == strategy]
+        times[strategy] = {}
+        for target in TARGETS:
+            hit = first_reaching(rs, "rel_error", target)
+            times[strategy][f"{target:.0e}"] = None if hit is None else {
+                "wall_s": hit["wall_s"], "ndof": hit["ndof"], "order": hit["order"]}
+    return times
+
+
 def g_p3(times):
     """Per target: hp against the uniform strategy (h or p) that reaches it first; ratios > 1 favour hp."""
     out = {}
@@ -135,19 +149,12 @@ def main(names):
         scene = scene_from_dict(dict(SCENES[name], study=dict(STUDY, kind="all", **EXTRA.get(name, {}))))
         if replay:
             rows = previous[name]["rows"]
-            notes = {k: v for k, v in previous[name].items() if k not in ("rows", "time_to", "dof_ratio_over_h")}
+            notes = {k: v for k, v in previous[name].items() if k not in ("rows", "time_to", "g_p3", "dof_ratio_over_h")}
         else:
             print(f"{name}:")
             rows = convergence_study(scene, STRATEGIES, progress=print)
             notes = relative_errors(name, scene, rows)
-        times = {}
-        for strategy in STRATEGIES:
-            rs = [r for r in rows if r["strategy"] == strategy]
-            times[strategy] = {}
-            for target in TARGETS:
-                hit = first_reaching(rs, "rel_error", target)
-                times[strategy][f"{target:.0e}"] = None if hit is None else {
-                    "wall_s": hit["wall_s"], "ndof": hit["ndof"], "order": hit["order"]}
+        times = time_to(rows)
         ratios = {s: dof_ratio(rows, s) for s in ("adaptive", "hp")}
         report[name] = {"rows": rows, "time_to": times, **notes, "g_p3": g_p3(times),
                         "dof_ratio_over_h": {s: {"ratio": r, "at_rel_estimate": e} for s, (r, e) in ratios.items()}}

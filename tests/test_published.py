@@ -439,14 +439,8 @@ def test_g_p3_verdict_follows_the_stored_rows():
     hp against the uniform strategy that reaches each target first."""
     bench = benchmark("error_vs_time")
     report = published("error_vs_time")["ellipsoid_theta_tight"]
-    times = {}
-    for strategy in bench.STRATEGIES:
-        rows = [r for r in report["rows"] if r["strategy"] == strategy]
-        times[strategy] = {}
-        for target in bench.TARGETS:
-            hit = bench.first_reaching(rows, "rel_error", target)
-            times[strategy][f"{target:.0e}"] = None if hit is None else {
-                "wall_s": hit["wall_s"], "ndof": hit["ndof"], "order": hit["order"]}
+    times = bench.time_to(report["rows"])
+    assert times == report["time_to"]
     assert bench.g_p3(times) == report["g_p3"]
     g = report["g_p3"]["1e-06"]
     assert g["met"] and g["best_uniform"] == "p"
