@@ -86,7 +86,11 @@ def update(change=None):
     t0 = time.perf_counter()
     h = round(h_slider.value, 1)
     s = live_scene.replace(geometry=dataclasses.replace(live_scene.geometry, h=h))
-    r = run_scene(s)
+    try:
+        r = run_scene(s)
+    except workbench.WorkbenchError as exc:  # say it where the numbers go, keep the last picture
+        label.value = f"h = {h:g} µm: {type(exc).__name__}: {exc}"
+        return
     live.set_grid(viz.result_grid(r), title=f"{scene.name}, order {s.order}: h = {h:g} µm")
     d = r.summary()
     label.value = (f"h = {h:g} µm: C = {d['capacitance']:.6g}, "

@@ -107,3 +107,41 @@ def test_layers_through_the_thickness():
     one = mesh_scene(scene_from_dict(dict(SPHERE75, order=2)))
     assert one.refinements == 0 and one.layers["median"] == 1
     assert res.ne == 8 * one.ne  # the same base mesh (order 2 folds nothing), each tet into 8
+
+
+def test_a_shell_netgen_gives_up_on_is_meshed_finer_and_netgen_says_nothing(capfd):
+    """The Table 1 ellipsoid at h = 5 µm (notebook 01's thinnest slider value): Netgen's surface
+    mesher fails at curvature safety 1.5 (measured) and prints ' ERROR: Problem in Surface mesh
+    generation' on the process's stdout; the mesher retries at 1.5 x 1.5 = 2.25, which meshes, and
+    the console line stays out of the terminal."""
+    scene = scene_from_dict({"kind": "ellipsoid", "order": 2, "geometry": {"h": 5.0},
+                             "mesh": {"min_layers": 1, "curvature_safety": 1.5}})  # (ellipsoid.toml's)
+    result = mesh_scene(scene)
+    assert result.generation["netgen_failed_at_curvature_safety"] == [1.5]
+    assert result.generation["curvature_safety"] == pytest.approx(2.25)
+    assert result.quality["inverted_elements"] == 0
+    out, err = capfd.readouterr()
+    assert "ERROR" not in out and "ERROR" not in err
+
+
+def test_netgen_failing_at_every_curvature_safety_names_them_and_quotes_netgen(monkeypatch):
+    import os
+
+    from workbench import meshing
+    from workbench.errors import MeshingError, NetgenFailure
+
+    def failing(shell, params, restrictions):
+        os.write(1, b" ERROR: Problem in Surface mesh generation\n")  # as Netgen's C++ code does
+        raise RuntimeError("meshing failed")
+
+    monkeypatch.setattr(meshing, "_netgen", failing)
+    scene = scene_from_dict({"kind": "sphere", "geometry": {"R": 75.0, "h": 15.0}, "mesh": {"curvature_safety": 1.5}})
+    with pytest.raises(NetgenFailure) as info:
+        mesh_scene(scene)
+    message = str(info.value)
+    assert isinstance(info.value, MeshingError)  # callers catching the general class still do
+    # the default 1.5, then x 1.5 at each of the MAX_REGENERATIONS retries
+    tried = [1.5 * meshing.CURVATURE_SAFETY_STEP ** k for k in range(meshing.MAX_REGENERATIONS + 1)]
+    assert "tried mesh.curvature_safety = " + ", ".join(f"{c:.4g}" for c in tried) in message
+    assert "Netgen printed: ERROR: Problem in Surface mesh generation" in message
+    assert info.value.curvature_safety == pytest.approx(tried[-1])

@@ -222,6 +222,39 @@ def test_run_vs_script_outputs(tmp_path):
 
 
 
+
+def test_readme_default_run_numbers_are_the_benchmarks():
+    """README's and docs/performance.md's default-run numbers, read back from run_vs_script.json
+    (the timings are the benchmark's, measured in one run; the ratio is its own median over the
+    script's median), and notebook 01's thickness slider from notebook_latency.json."""
+    readme = (ROOT / "README.md").read_text()
+    performance = (ROOT / "docs" / "performance.md").read_text()
+    data = published("run_vs_script")
+    rows = {r["variant"]: r for r in data["rows"]}
+    run, bare = rows["workbench run"], rows["bare script"]
+    assert run["wall_ratio"] == pytest.approx(run["median_wall_s"] / bare["median_wall_s"], rel=1e-12)
+    assert not data["goal"]["met"] and data["goal"]["wall_ratio"] == run["wall_ratio"]
+    assert (f"{run['median_wall_s']:.2f} s and {run['peak_rss_mib']:.0f} MiB\n  against "
+            f"{bare['median_wall_s']:.2f} s and {bare['peak_rss_mib']:.0f} MiB") in readme
+    assert f"a wall ratio of {run['wall_ratio']:.2f}" in readme
+    assert f"takes the ratio to {rows['workbench run, viz.subdivision=1']['wall_ratio']:.2f}" in readme
+    stages = data["workbench_stage_median_s"]
+    assert f"the middle surface ({stages['middle_surface']:.2f} s, from 0.44)" in readme
+    for name, row in rows.items():
+        assert (f"| {name} | {row['median_wall_s']:.2f} | {row['min_wall_s']:.2f} | {row['peak_rss_mib']:.0f} | "
+                f"{row['wall_ratio']:.2f} | {row['memory_ratio']:.2f} |") in performance
+    assert ", ".join(f"{k} {v:.3f}" for k, v in stages.items()) in performance
+    thickness = [r for r in published("notebook_latency")["rows"] if r["notebook"] == "01_thickness_potential.ipynb"]
+    fresh = [r for r in thickness if r["solve_s"] > 0]  # (h = 10 was solved before the moves: a cache hit)
+    regenerated = [r for r in fresh if r["value"] == "12.5"]
+    others = [r for r in fresh if r["value"] != "12.5"]
+    assert len(regenerated) == 1 and len(others) == 2
+    assert {round(r["solve_s"], 1) for r in others} == {0.8}
+    assert [round(r["solve_and_view_s"], 1) for r in sorted(others, key=lambda r: r["solve_and_view_s"])] == [1.2, 1.3]
+    assert round(regenerated[0]["solve_s"], 1) == 2.1
+    assert ("re-solve 0.8 s in the kernel, 1.2-1.3 s with the 3D update, 2.1 s where the thinner shell's "
+            "mesh folds and is generated again") in readme
+
 # ---------------------------------------------------------------------------------------------
 # benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces
 

@@ -48,6 +48,27 @@ def test_a_linear_field_gives_the_exact_plane_and_its_area():
     # interpolation weights reproduce the points from the lattice edges
     again = xyz[edges[:, 0]] + weights[:, None] * (xyz[edges[:, 1]] - xyz[edges[:, 0]])
     assert np.abs(again - points).max() < 1e-12
+    # points are numbered in the order of their lattice edges (element by element on the
+    # workbench's element-major lattice: evaluating fields at them is then 2-4x faster)
+    assert (np.diff(edges[:, 0]) >= 0).all()
+
+
+def test_every_sign_pattern_gives_triangles_facing_the_positive_side():
+    """The case table alone orients the triangles: each of the 14 crossed patterns on one positively
+    oriented tetrahedron, with random values of that sign pattern."""
+    xyz = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    tets = np.array([[0, 1, 2, 3]])
+    rng = np.random.default_rng(3)
+    for code in range(1, 15):
+        for _ in range(5):
+            magnitude = rng.uniform(0.1, 1.0, 4)
+            values = np.where([code >> k & 1 for k in range(4)], magnitude, -magnitude)
+            points, triangles, _, _ = marching_tets(xyz, tets, values)
+            assert len(triangles) == (2 if bin(code).count("1") == 2 else 1)
+            # the linear field's gradient: solve values = c + grad . x on the four corners
+            gradient = np.linalg.solve(np.column_stack([np.ones(4), xyz]), values)[1:]
+            p = points[triangles]
+            assert (np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]) @ gradient > 0).all()
 
 
 def test_a_sphere_isosurface_is_closed_and_converges_at_second_order():
@@ -99,3 +120,25 @@ def test_vtu_refuses_what_it_cannot_write(tmp_path):
         write_vtu(tmp_path / "bad.vtu", xyz, tets[:, :2])
     with pytest.raises(ValueError, match="point field 'f' has 3 values for 8 points"):
         write_vtu(tmp_path / "bad.vtu", xyz, tets, {"f": np.zeros(3)})
+
+
+def test_the_lattice_of_a_mesh_is_kept_until_the_mesh_is_curved_again():
+    """The middle surface and the drawing of one run share one lattice (read-only); curving or
+    refining the mesh gives a new one."""
+    from netgen.csg import unit_cube
+    from ngsolve import Mesh
+
+    from workbench.sampling import subdivided_tets
+
+    mesh = Mesh(unit_cube.GenerateMesh(maxh=0.5))
+    mesh.Curve(2)
+    first = subdivided_tets(mesh, 1)
+    assert subdivided_tets(mesh, 1) is first
+    assert not any(array.flags.writeable for array in first)
+    assert subdivided_tets(mesh, 2) is not first
+    mesh.Curve(3)
+    again = subdivided_tets(mesh, 1)
+    assert again is not first
+    assert np.array_equal(again[1], first[1]) and np.allclose(again[0], first[0])  # (straight faces)
+    mesh.ngmesh.Refine()
+    assert len(subdivided_tets(mesh, 1)[1]) == 8 * len(first[1])

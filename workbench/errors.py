@@ -20,6 +20,16 @@ class MeshingError(WorkbenchError, RuntimeError):
     """Netgen failed to mesh a geometry that passed validation."""
 
 
+class NetgenFailure(MeshingError):
+    """Netgen itself gave up on a geometry (its surface or volume mesher raised); the mesher tries
+    finer curvature-driven sizes before it raises this. ``curvature_safety`` is the value it failed
+    at."""
+
+    def __init__(self, message, curvature_safety=None):
+        super().__init__(message)
+        self.curvature_safety = curvature_safety
+
+
 class SolverError(WorkbenchError, RuntimeError):
     """A linear solve did not reach its tolerance; ``history`` holds the residuals."""
 

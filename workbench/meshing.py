@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import BudgetError, MeshingError, SceneError
+from .errors import BudgetError, MeshingError, NetgenFailure, SceneError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ngsolve import Mesh
@@ -264,6 +264,7 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
     restrictions = None if restrictions is None or len(restrictions) == 0 else np.asarray(restrictions, dtype=float)
     t0 = time.perf_counter()
     runtime.check_deadline("meshing")
+    console = _netgen_console()
     try:
         # a daemonic process (a Dask or multiprocessing pool worker) may not start children: there
         # Netgen runs in process, and the pool's own timeout is what bounds it
@@ -276,18 +277,65 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
         if in_worker_ok and (estimate["base_elements"] > WORKER_ELEMENTS or runtime.deadline() is not None):
             ngmesh = _generate_in_worker(shell, params, restrictions)
         else:
-            ngmesh = _netgen(shell, params, restrictions)
+            with console:
+                ngmesh = _netgen(shell, params, restrictions)
     except (KeyboardInterrupt, BudgetError):
         raise
     except Exception as exc:  # netgen raises NgException (a plain Exception)
-        raise MeshingError(
+        said = " ".join(console.text().split())
+        raise NetgenFailure(
             f"Netgen could not mesh {shell.kind} geometry {shell} with "
             + ", ".join(f"{k} = {v:g}" for k, v in params.items())
-            + f": {exc}; where the shell is thin or strongly curved, raise curvature_safety or lower maxh") from None
+            + f": {exc}" + (f" (Netgen printed: {said})" if said and said not in str(exc) else "") + "; where the shell is thin or strongly curved, raise curvature_safety or lower maxh",
+            curvature_safety=cs) from None
     mesh = Mesh(ngmesh)
     if mesh.ne == 0:
         raise MeshingError(f"Netgen produced an empty mesh for {shell}")
     return mesh, time.perf_counter() - t0
+
+
+class _netgen_console:
+    """Netgen's own console lines (" ERROR: Problem in Surface mesh generation", printed to the
+    process's stdout by its C++ code) kept out of the user's terminal or notebook: the mesher may
+    retry and succeed, and a failure's message quotes them (``text()``)."""
+
+    def __init__(self):
+        self._text, self._saved = "", None
+
+    def __enter__(self):
+        import os
+        import sys
+        import tempfile
+
+        try:
+            sys.stdout.flush()
+            self._saved = os.dup(1)
+        except (OSError, ValueError, AttributeError):  # no real stdout (an embedding host): leave it
+            self._saved = None
+            return self
+        self._file = tempfile.TemporaryFile()
+        os.dup2(self._file.fileno(), 1)
+        return self
+
+    def __exit__(self, *exc):
+        import ctypes
+        import os
+
+        if self._saved is None:
+            return False
+        try:
+            ctypes.CDLL(None).fflush(None)  # C stdio (and C++ cout, synced with it) into the file first
+        except (OSError, AttributeError):
+            pass
+        os.dup2(self._saved, 1)
+        os.close(self._saved)
+        self._file.seek(0)
+        self._text = self._file.read().decode(errors="replace")
+        self._file.close()
+        return False
+
+    def text(self) -> str:
+        return self._text
 
 
 def _netgen(shell, params: dict, restrictions: np.ndarray | None):
@@ -314,10 +362,14 @@ def _netgen(shell, params: dict, restrictions: np.ndarray | None):
 
 def _mesh_worker(shell, params, restrictions, path, error_path):  # runs in the worker process
     try:
-        _netgen(shell, params, restrictions).Save(path)
+        console = _netgen_console()
+        with console:
+            ngmesh = _netgen(shell, params, restrictions)
+        ngmesh.Save(path)
     except Exception as exc:
+        said = " ".join(console.text().split())
         with open(error_path, "w") as fh:
-            fh.write(str(exc) or type(exc).__name__)
+            fh.write((str(exc) or type(exc).__name__) + (f" (Netgen printed: {said})" if said and said not in str(exc) else ""))
         raise SystemExit(1)
 
 
@@ -387,7 +439,9 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     one folded element; 4.4e-5 at every order >= 3 after one refinement, 16 folded). Refinement
     does not cure it. With ``mesh.curving = "regenerate"`` (the default) such a mesh is generated
     again with curvature_safety x 1.5 until no element folds (Netgen sizes elements by the radius of
-    curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it.
+    curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it. A geometry
+    Netgen itself gives up on (a thin shell under curvature-sized elements) is retried the same
+    way, whatever ``mesh.curving`` says; the mesh summary lists where it failed.
     ``check_orders``: the mesh must also not fold when curved at these orders (a p-study curves one
     mesh at several); it is returned curved at ``scene.order``. ``restrictions``: local sizes
     (rows x, y, z, h) for :func:`generate_mesh` (adaptive remeshing)."""
@@ -403,17 +457,32 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
 def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.ndarray | None = None) -> MeshResult:
     cs = scene.mesh.curvature_safety
     t_generate = t_refine = t_curve = t_check = 0.0
+    netgen_failures = []  # the curvature safeties Netgen gave up at
     for attempt in range(MAX_REGENERATIONS + 1):
-        if scene.geometry.refinable:
-            mesh, seconds = generate_mesh(scene, cs, restrictions)
-            t_generate += seconds
-            t0 = time.perf_counter()
-            mesh, layers, refinements = _refine_to_layers(scene, mesh)
-            t_refine += time.perf_counter() - t0
-        else:  # no refinement: finer meshes generated instead (their maxh is reported)
-            mesh, layers, maxh_used, seconds = _generate_to_layers(scene, cs, restrictions)
-            refinements = 0
-            t_generate += seconds
+        t0 = time.perf_counter()
+        try:
+            if scene.geometry.refinable:
+                mesh, seconds = generate_mesh(scene, cs, restrictions)
+                t_generate += seconds
+                t0 = time.perf_counter()
+                mesh, layers, refinements = _refine_to_layers(scene, mesh)
+                t_refine += time.perf_counter() - t0
+            else:  # no refinement: finer meshes generated instead (their maxh is reported)
+                mesh, layers, maxh_used, seconds = _generate_to_layers(scene, cs, restrictions)
+                refinements = 0
+                t_generate += seconds
+        except NetgenFailure as exc:
+            # Netgen's surface mesher gives up where curvature-sized elements are far wider than
+            # the shell is thick (the Table 1 ellipsoid at h = 5 µm and curvature safety 1.5,
+            # measured; 2.25 meshes it): the same remedy as for folds, finer curvature sizes
+            t_generate += time.perf_counter() - t0
+            netgen_failures.append(cs)
+            finer = cs * CURVATURE_SAFETY_STEP
+            if attempt == MAX_REGENERATIONS or estimate_elements(scene, finer)["elements"] > scene.mesh.max_elements:
+                tried = ", ".join(f"{c:.4g}" for c in netgen_failures)
+                raise NetgenFailure(f"{exc} (tried mesh.curvature_safety = {tried})", curvature_safety=cs) from None
+            cs = finer
+            continue
         quality = {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
         for order in sorted(set(check_orders) - {scene.order}) + [scene.order]:
             t0 = time.perf_counter()
@@ -431,6 +500,8 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
             break  # a finer base mesh would exceed the element budget: keep this one, and say so
         cs *= CURVATURE_SAFETY_STEP
     generation = {"curvature_safety": cs, "regenerations": attempt}
+    if netgen_failures:
+        generation["netgen_failed_at_curvature_safety"] = netgen_failures
     if not scene.geometry.refinable:
         generation["maxh_um"] = maxh_used
     t0 = time.perf_counter()

@@ -90,9 +90,7 @@ def _point_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Area attached to each point: a third of each adjacent triangle (weights for means)."""
     p = points[triangles]
     area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    weights = np.zeros(len(points))
-    np.add.at(weights, triangles.ravel(), np.repeat(area / 3, 3))
-    return weights
+    return np.bincount(triangles.ravel(), weights=np.repeat(area / 3, 3), minlength=len(points))
 
 
 def to_polydata(points: np.ndarray, triangles: np.ndarray, point_data: dict | None = None):
@@ -108,24 +106,37 @@ def to_polydata(points: np.ndarray, triangles: np.ndarray, point_data: dict | No
 
 def _case_table() -> dict[int, list[tuple[tuple[int, int], ...]]]:
     """Marching tetrahedra: for each pattern of vertex signs (bit k set: vertex k has V >= 0), the
-    triangles of V = 0 as triples of crossed edges (local vertex pairs), in cyclic order."""
+    triangles of V = 0 as triples of crossed edges (local vertex pairs), each facing the side V > 0
+    of a positively oriented tetrahedron (det(p1 - p0, p2 - p0, p3 - p0) > 0)."""
+    corners = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     table = {}
     for code in range(1, 15):
         plus = [k for k in range(4) if code >> k & 1]
         minus = [k for k in range(4) if not code >> k & 1]
         if len(plus) in (1, 3):
             lone, others = (plus[0], minus) if len(plus) == 1 else (minus[0], plus)
-            table[code] = [tuple((lone, o) for o in others)]
+            triangles = [tuple((lone, o) for o in others)]
         else:  # a quadrilateral p0-m0, p0-m1, p1-m1, p1-m0, split along one diagonal
             (p0, p1), (m0, m1) = plus, minus
             quad = [(p0, m0), (p0, m1), (p1, m1), (p1, m0)]
-            table[code] = [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+            triangles = [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+        oriented = []
+        for triangle in triangles:
+            # the orientation is the same for any values of this sign pattern (the crossing points
+            # move inside their edges, the triangle never degenerates): take the edge midpoints
+            p = np.array([corners[a] + corners[b] for a, b in triangle]) / 2
+            a, b = triangle[0]
+            uphill = (corners[b] - corners[a]) * (1 if b in plus else -1)
+            if np.cross(p[1] - p[0], p[2] - p[0]) @ uphill < 0:
+                triangle = (triangle[0], triangle[2], triangle[1])
+            oriented.append(triangle)
+        table[code] = oriented
     return table
 
 
 _CASES = _case_table()
 # the same as arrays indexed by the sign pattern: crossed edges (16, 2, 3, 2) and triangle counts
-_EDGE_TABLE = np.full((16, 2, 3, 2), -1, dtype=np.int64)
+_EDGE_TABLE = np.zeros((16, 2, 3, 2), dtype=np.int64)
 _TRIANGLES = np.zeros(16, dtype=np.int64)
 for _code, _triangles in _CASES.items():
     _TRIANGLES[_code] = len(_triangles)
@@ -136,95 +147,97 @@ for _code, _triangles in _CASES.items():
 def marching_tets(xyz: np.ndarray, tets: np.ndarray, values: np.ndarray, merge_tol: float = 1e-6):
     """The surface values = 0 of a field linear on each tetrahedron (vectorized marching tetrahedra).
 
-    Returns (points (n, 3), triangles (k, 3), edges (n, 2), weights (n,)): each point is
-    (1 - w) xyz[e0] + w xyz[e1] on the lattice edge (e0, e1), so any other per-point data
-    interpolates the same way. Triangles face the side values > 0. Points of different elements
-    that coincide (within ``merge_tol`` times the size of the box, ~5e-4 µm on the embryo) are
-    merged; triangles that collapse (a lattice point on or next to the surface) are dropped.
-    ``merge_tol`` >= 2^-21: the rounded coordinates share one int64 key."""
+    ``tets`` must be positively oriented (det(p1 - p0, p2 - p0, p3 - p0) > 0, as
+    :func:`~workbench.sampling.subdivided_tets` gives them): the triangles then face the side
+    values > 0 by the case table alone. Returns (points (n, 3), triangles (k, 3), edges (n, 2),
+    weights (n,)): each point is (1 - w) xyz[e0] + w xyz[e1] on the lattice edge (e0, e1), so any
+    other per-point data interpolates the same way; points are numbered in the order of e0 (element
+    by element on an element-major lattice, which makes evaluating fields at them 2-4x faster,
+    measured). Points of different elements that coincide (within ``merge_tol`` times the size of
+    the box, ~5e-4 µm on the embryo) are merged; triangles that collapse (a lattice point on or
+    next to the surface) are dropped. ``merge_tol`` >= 2^-21: the rounded coordinates share one
+    int64 key."""
     values = np.asarray(values, dtype=float)
-    positive = values >= 0
-    code = positive[tets] @ (1 << np.arange(4))
-    crossed = (code > 0) & (code < 15)
-    cut, code = tets[crossed], code[crossed]
-    if not len(cut):
+    positive = (values >= 0).astype(np.uint8)
+    code = positive[tets[:, 0]] | positive[tets[:, 1]] << 1 | positive[tets[:, 2]] << 2 | positive[tets[:, 3]] << 3
+    crossed = np.flatnonzero((code != 0) & (code != 15))
+    if not len(crossed):
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    cut, code = tets[crossed], code[crossed]
     # every crossed tet gives its first triangle; the two-and-two cases a second one
-    local = _EDGE_TABLE[code]  # (m, 2, 3, 2) local vertex numbers, unused second triangles -1
-    second = _TRIANGLES[code] == 2
-    local = np.concatenate([local[:, 0], local[second, 1]])
-    owner = np.concatenate([np.arange(len(cut)), np.nonzero(second)[0]])
-    pairs = np.sort(cut[owner[:, None, None], local], axis=2)  # (k, 3, 2) lattice point pairs
-    tri_edges = pairs.reshape(-1, 2)
-    key, corner = np.unique(tri_edges[:, 0] * len(xyz) + tri_edges[:, 1], return_inverse=True)
-    edges = np.column_stack([key // len(xyz), key % len(xyz)])
-    triangles = corner.reshape(-1, 3)
-    v0, v1 = values[edges[:, 0]], values[edges[:, 1]]
+    second = np.flatnonzero(_TRIANGLES[code] == 2)
+    local = np.concatenate([_EDGE_TABLE[code, 0], _EDGE_TABLE[code[second], 1]])  # (k, 3, 2)
+    cut = np.concatenate([cut, cut[second]])
+    ends = cut[np.arange(len(cut))[:, None, None], local]  # (k, 3, 2) lattice point pairs
+    n = len(xyz)
+    key, corner = np.unique((np.minimum(ends[..., 0], ends[..., 1]) * n
+                             + np.maximum(ends[..., 0], ends[..., 1])).ravel(), return_inverse=True)
+    e0, e1 = key // n, key % n
+    v0, v1 = values[e0], values[e1]
     weights = v0 / (v0 - v1)
-    points = xyz[edges[:, 0]] + weights[:, None] * (xyz[edges[:, 1]] - xyz[edges[:, 0]])
+    points = xyz[e0] + weights[:, None] * (xyz[e1] - xyz[e0])
     # merge coincident points of neighbouring elements (their lattices agree on shared faces): one
     # int64 key per point from its coordinates rounded to merge_tol of the box (2^21 cells a side)
-    low = xyz.min(axis=0)
-    scale = merge_tol * max(float(np.ptp(xyz, axis=0).max()), 1e-300)
+    low = np.array([xyz[:, k].min() for k in range(3)])  # (column by column: 10x faster than axis=0)
+    scale = merge_tol * max(max(float(xyz[:, k].max()) - low[k] for k in range(3)), 1e-300)
     cells = np.rint((points - low) / scale).astype(np.int64)
     _, first, same = np.unique((cells[:, 0] << 42) | (cells[:, 1] << 21) | cells[:, 2], return_index=True,
                                return_inverse=True)
-    same = same.ravel()
-    triangles = same[triangles]
+    order = np.argsort(e0[first], kind="stable")  # the merged points in the order of their lattice edges
+    number = np.empty(len(first), dtype=np.int64)
+    number[order] = np.arange(len(first))
+    triangles = number[same.ravel()[corner.ravel()]].reshape(-1, 3)
     keep = (triangles[:, 0] != triangles[:, 1]) & (triangles[:, 1] != triangles[:, 2]) & (triangles[:, 0] != triangles[:, 2])
-    triangles = triangles[keep]
-    points, edges, weights = points[first], edges[first], weights[first]
-    # orient every triangle towards values > 0: along the edge's direction from its negative end
-    p = points[triangles]
-    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    e = edges[triangles[:, 0]]
-    uphill = (xyz[e[:, 1]] - xyz[e[:, 0]]) * np.sign(values[e[:, 1]] - values[e[:, 0]])[:, None]
-    flip = np.einsum("ij,ij->i", normal, uphill) < 0
-    triangles[flip, 1], triangles[flip, 2] = triangles[flip, 2].copy(), triangles[flip, 1].copy()
-    return points, triangles, edges, weights
+    pick = first[order]
+    return points[pick], triangles[keep], np.column_stack([e0[pick], e1[pick]]), weights[pick]
 
 
 def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton_steps: int = 2):
     """V3 = 0 as (points, triangles, n0 values or None): marching tetrahedra on the curved
     subdivided mesh, then ``newton_steps`` projections x <- x - V3 grad V3 / |grad V3|^2 of every
     vertex onto the discrete isosurface (linear interpolation alone is off by O(spacing^2 *
-    curvature)). With ``normal`` given, its values at the final points (before the last,
-    second-order-small step) are returned.
+    curvature)). With ``normal`` given, its values at the points before the last, second-order-small
+    step are returned.
 
     Each vertex keeps the element and the reference coordinates it came from (interpolated along
     its lattice edge, inside one element), so the projection steps evaluate in that element,
     dxi = J^-1 dx, without point location (which cost 0.6 s per step for 64k points, measured).
     A vertex that steps past its element's face (by ~1e-3 of the element) keeps its element."""
-    from ngsolve import CF, TaskManager, grad, x, y, z
+    from ngsolve import CF, InnerProduct, Inv, TaskManager, grad, x, y, z
     from ngsolve.fem import specialcf
 
     xyz, tets, mapped = subdivided_tets(mesh, subdivision)
     v3 = evaluate_mapped(potential_gf, mapped)[:, 0]
     points, triangles, edges, w = marching_tets(xyz, tets, v3)
-    located = np.zeros(len(points), dtype=mapped.dtype)
-    if len(points):
-        located[:] = mapped[edges[:, 0]]  # both ends of a lattice edge lie in one element
+    if not len(points):
+        return points, triangles, (np.zeros((0, 3)) if normal is not None else None)
+    located = mapped[edges[:, 0]]  # both ends of a lattice edge lie in one element
     ref = np.column_stack([mapped[name] for name in ("x", "y", "z")])
-    xi = ref[edges[:, 0]] + w[:, None] * (ref[edges[:, 1]] - ref[edges[:, 0]]) if len(points) else np.zeros((0, 3))
-    parts = [potential_gf, grad(potential_gf), specialcf.JacobianMatrix(3)] + ([normal] if normal is not None else [])
-    fields = CF(tuple(parts)).Compile()
-    coordinates = CF((x, y, z))
-    values = np.zeros((len(points), 13 + (3 if normal is not None else 0)))
-    for _ in range(newton_steps if len(points) else 0):
+    xi = ref[edges[:, 0]] + w[:, None] * (ref[edges[:, 1]] - ref[edges[:, 0]])
+    # the step in reference coordinates, dxi = J^-1 dx = -V3 J^-1 grad V3 / |grad V3|^2, in one
+    # compiled field with n0 (a chord step that keeps the first direction is cheaper, but off by
+    # 1.5e-5 in the mean drift at kappa h = 1, measured; full steps agree to 2e-7 there)
+    g = grad(potential_gf)
+    step_fields = [CF((potential_gf, Inv(specialcf.JacobianMatrix(3)) * g / InnerProduct(g, g)) + extra).Compile()
+                   for extra in ((), (normal,) if normal is not None else ())]  # (n0 at the last step only)
+    normal_values = None
+    for k in range(newton_steps):
         located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
         with TaskManager():  # evaluation in parallel: half the time on 2 cores (measured)
-            values = np.asarray(fields(located), dtype=float).reshape(len(points), -1)
-        value, g, jac = values[:, 0], values[:, 1:4], values[:, 4:13].reshape(-1, 3, 3)
-        dx = -(value / (g ** 2).sum(axis=1))[:, None] * g
-        dx[~np.isfinite(dx).all(axis=1)] = 0.0
+            values = np.asarray(step_fields[k == newton_steps - 1](located), dtype=float).reshape(len(points), -1)
+        step = values[:, :1] * values[:, 1:4]
+        step[~np.isfinite(step).all(axis=1)] = 0.0  # (grad V3 = 0: no step)
+        if normal is not None and k == newton_steps - 1:
+            normal_values = values[:, 4:7]
         # a vertex on an element face may step a little past it: it stays with its element, whose
         # polynomials extend smoothly (they differ from the neighbour's there by the jump of the
         # normal derivative times a step of ~1e-3 of the element: far below the discretization error)
-        xi = xi + np.linalg.solve(jac, dx[:, :, None])[:, :, 0]
-    if len(points):
-        located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
-        points = np.asarray(coordinates(located), dtype=float).reshape(-1, 3)
-    normal_values = values[:, 13:16] if normal is not None else None
+        xi = xi - step
+    located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
+    with TaskManager():
+        if normal is not None and normal_values is None:  # (no projection step: n0 where it ended)
+            normal_values = np.asarray(normal(located), dtype=float).reshape(len(points), -1)
+        points = np.asarray(CF((x, y, z))(located), dtype=float).reshape(-1, 3)
     return points, triangles, normal_values
 
 

@@ -5,6 +5,7 @@ stage and by the drawing stage; imports nothing of the workbench's later stages)
 map, so a drawing honours curved elements; every sub-tetrahedron is oriented positively."""
 from __future__ import annotations
 
+import weakref
 from functools import lru_cache
 from itertools import permutations
 
@@ -96,8 +97,17 @@ def evaluate_mapped(cf, mapped):
     return values.reshape(len(values), -1)
 
 
+# the lattice of each mesh alive (NGSolve meshes are not hashable: by id, with a weak reference
+# that is checked and a finalizer that drops the entry), for the netgen mesh's timestamp (which
+# curving and refining advance) and the subdivision: the middle surface and the drawing of one run
+# share one
+_LATTICES: dict = {}
+
+
 def subdivided_tets(mesh, subdivision: int):
-    """(points (n, 3), tets (k, 4), mapped points) with 2**subdivision pieces per element edge.
+    """(points (n, 3), tets (k, 4), mapped points) with 2**subdivision pieces per element edge,
+    read-only (they are kept for the mesh as long as it lives and is neither curved nor refined
+    again: the middle-surface stage and the drawing of a run use one lattice).
 
     Points are per element (fields may be discontinuous across elements, like n0); each
     sub-tet is ordered so that det(p1 - p0, p2 - p0, p3 - p0) > 0 (VTK's order): the sign of a
@@ -105,6 +115,25 @@ def subdivided_tets(mesh, subdivision: int):
     evaluation per element instead of a determinant per sub-tet: 0.01 s against 0.08 s on the
     default mesh, measured; a curved element whose det J changes sign is folded, and the mesher
     regenerates such meshes)."""
+    stamp = (getattr(mesh.ngmesh, "_timestamp", None), mesh.ne, int(subdivision))
+    kept = _LATTICES.get(id(mesh))
+    if stamp[0] is not None and kept is not None and kept[0]() is mesh and kept[1] == stamp:
+        return kept[2]
+    lattice = _subdivided_tets(mesh, subdivision)
+    for array in lattice:
+        array.flags.writeable = False
+    if stamp[0] is not None:
+        try:
+            reference = weakref.ref(mesh)
+        except TypeError:  # (a mesh object that takes no weak reference: nothing is kept)
+            return lattice
+        if kept is None or kept[0]() is not mesh:
+            weakref.finalize(mesh, _LATTICES.pop, id(mesh), None)
+        _LATTICES[id(mesh)] = (reference, stamp, lattice)  # only the newest: an older state is gone
+    return lattice
+
+
+def _subdivided_tets(mesh, subdivision: int):
     from ngsolve import CF, Det, x, y, z
     from ngsolve.fem import specialcf
 
