@@ -21,19 +21,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))
-from bad_inputs import CASES  # noqa: E402
+from bad_inputs import CASES, materialize  # noqa: E402
 
 TIMEOUT = 20.0
-
-
-def materialize(args, tmp: Path):
-    (tmp / "plain.txt").write_text("not a folder")
-    (tmp / "bad.toml").write_text("kind = \n")
-    (tmp / "dup.toml").write_text('kind = "sphere"\n[geometry]\nR = 10.0\nR = 20.0\n')
-    (tmp / "bad_sweep.toml").write_text("base = [unclosed\n")
-    files = {"tmp": str(tmp), "file": str(tmp / "plain.txt"), "bad_toml": str(tmp / "bad.toml"),
-             "dup_toml": str(tmp / "dup.toml"), "bad_sweep": str(tmp / "bad_sweep.toml")}
-    return [a.format(**files) for a in args]
 
 
 def run_case(args, package_root: Path):

@@ -4,10 +4,31 @@
 Each entry: (command arguments after ``workbench``, expected exit status, text the message must
 contain). ``{tmp}`` stands for a fresh temporary folder, ``{file}`` for an existing plain file in it,
 ``{bad_toml}`` for a scene file that is not TOML, ``{dup_toml}`` for one with a key given twice,
-``{bad_sweep}`` for a sweep file that is not TOML. Every case must exit before any meshing.
+``{bad_sweep}`` for a sweep file that is not TOML, ``{state}`` for a saved load-path state at
+load 0.5 and ``{done_state}`` for one at load 1 (:func:`materialize` writes them). Every case must
+exit before any meshing.
 """
+import json
+from pathlib import Path
 
 G = "geometries/"
+
+
+def materialize(args, tmp) -> list:
+    """The arguments of a case with its placeholders filled by files written into ``tmp``."""
+    import numpy as np
+
+    tmp = Path(tmp)
+    (tmp / "plain.txt").write_text("not a folder")
+    (tmp / "bad.toml").write_text("kind = \n")
+    (tmp / "dup.toml").write_text('kind = "sphere"\n[geometry]\nR = 10.0\nR = 20.0\n')
+    (tmp / "bad_sweep.toml").write_text("base = [unclosed\n")
+    for name, load in (("state.npz", 0.5), ("done_state.npz", 1.0)):  # (as mechanics.State.save writes them)
+        np.savez(tmp / name, vector=np.zeros(3), load=load, amplitudes=json.dumps({"alpha_ac": -0.04 * load}))
+    files = {"tmp": str(tmp), "file": str(tmp / "plain.txt"), "bad_toml": str(tmp / "bad.toml"),
+             "dup_toml": str(tmp / "dup.toml"), "bad_sweep": str(tmp / "bad_sweep.toml"),
+             "state": str(tmp / "state.npz"), "done_state": str(tmp / "done_state.npz")}
+    return [a.format(**files) for a in args]
 
 
 def run(scene, *sets, out="{tmp}/out"):
@@ -143,6 +164,12 @@ CASES = [
     (run("ellipsoid.toml", out="{file}/below"), 2, "is a file, not a folder"),
     (run("ellipsoid.toml", out="/proc/workbench-out"), 2, "is not writable"),
     (["run", G + "ellipsoid.toml", "--out", "{tmp}/out", "--time-limit", "-1"], 2, "--time-limit -1.0"),
+    (["run", G + "vfi_bean.toml", "--out", "{tmp}/out", "--resume", "{tmp}/missing.npz"], 2,
+     "missing.npz': no such file"),
+    (["run", G + "vfi_bean.toml", "--out", "{tmp}/out", "--resume", "{file}"], 2, "plain.txt': not a saved state"),
+    (["run", G + "vfi_bean.toml", "--out", "{tmp}/out", "--resume", "{done_state}"], 2,
+     "its load is 1.0; a state to continue from has a load in [0, 1)"),
+    (["run", G + "ellipsoid.toml", "--out", "{tmp}/out", "--resume", "{state}"], 2, "has no load path to continue"),
     (["sweep", "{bad_sweep}", "--out", "{tmp}/sweep"], 2, "is not valid TOML"),
     (["sweep", G + "nothing.toml", "--out", "{tmp}/sweep"], 2, "does not exist"),
     (["sweep", G + "sweeps/sphere_kh.toml", "--out", "{tmp}/sweep", "--workers", "4", "--threads", "4"], 2,

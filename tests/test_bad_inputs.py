@@ -7,21 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from bad_inputs import CASES
+from bad_inputs import CASES, materialize
 from workbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def materialize(args, tmp_path):
-    files = {"tmp": str(tmp_path), "file": str(tmp_path / "plain.txt")}
-    (tmp_path / "plain.txt").write_text("not a folder")
-    (tmp_path / "bad.toml").write_text("kind = \n")
-    (tmp_path / "dup.toml").write_text('kind = "sphere"\n[geometry]\nR = 10.0\nR = 20.0\n')
-    (tmp_path / "bad_sweep.toml").write_text("base = [unclosed\n")
-    files.update(bad_toml=str(tmp_path / "bad.toml"), dup_toml=str(tmp_path / "dup.toml"),
-                 bad_sweep=str(tmp_path / "bad_sweep.toml"))
-    return [a.format(**files) for a in args]
 
 
 @pytest.mark.parametrize("args, status, text", CASES, ids=[c[2] for c in CASES])

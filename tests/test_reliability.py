@@ -112,6 +112,68 @@ def test_sigterm_during_a_load_path_keeps_the_converged_steps(tmp_path):
     assert np.isfinite(state.vector).all() and np.abs(state.vector).max() > 0
 
 
+def test_a_stopped_run_resumed_from_its_state_gives_the_uninterrupted_answer(tmp_path):
+    """SIGTERM after three increments, then ``--resume`` with the state it saved, into the same
+    folder: the path continues from that load to the uninterrupted run's depth (to the Newton
+    tolerance, ~1e-8 relative; measured 2e-14), and the start stays with the results."""
+    from workbench.mechanics import load_state
+    scene = tmp_path / "tiny_vfi.toml"
+    scene.write_text(TINY_VFI)
+    whole = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(scene), "--out", str(tmp_path / "whole"),
+                            "--no-files"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "out"
+    proc = start(["run", str(scene), "--out", str(out)])
+    for line in proc.stderr:
+        if "step 3 load" in line:
+            proc.send_signal(signal.SIGTERM)
+            break
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    stopped_at = load_state(out / "last_converged.npz").load
+    assert 0 < stopped_at < 1
+    again = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(scene), "--out", str(out), "--resume",
+                            str(out / "last_converged.npz")], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    reference = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    assert summary["completed"] and summary["final_load"] == 1.0
+    assert summary["steps"][0]["resumed"] and summary["steps"][0]["load"] == pytest.approx(stopped_at, rel=1e-15)
+    assert summary["invagination_depth_um"] == pytest.approx(reference["invagination_depth_um"], rel=1e-8)
+    assert summary["resumed_from"] == str(out / "last_converged.npz")
+    assert load_state(out / "resumed_from.npz").load == pytest.approx(stopped_at, rel=1e-15)
+    assert not (out / "last_converged.npz").exists()  # the run completed: no stopped state of its own
+
+
+def test_a_state_file_saved_again_is_another_cache_key(tmp_path):
+    """The stage cache keys a resumed path by its state file's version too, not by the name alone."""
+    import os
+
+    from workbench.scene import scene_from_dict
+    from workbench.stages import cache_key, closure
+
+    path = tmp_path / "state.npz"
+    np.savez(path, vector=np.zeros(3), load=0.25, amplitudes=json.dumps({"alpha_ac": -0.0075}))
+    scene = scene_from_dict({**_tiny_vfi_data(), "mechanics": {"order": 1, "resume_from": str(path)}})
+
+    def key():
+        keys = {}
+        for name in closure(scene.needs, scene):
+            keys[name] = cache_key(name, scene, keys)
+        return keys["morphogenesis"]
+
+    before = key()
+    assert key() == before
+    np.savez(path, vector=np.ones(3), load=0.5, amplitudes=json.dumps({"alpha_ac": -0.015}))
+    os.utime(path, ns=(0, os.stat(path).st_mtime_ns + 1))
+    assert key() != before
+
+
+def _tiny_vfi_data():
+    import tomllib
+    return tomllib.loads(TINY_VFI)
+
+
 def test_a_successful_run_removes_the_stale_state_of_an_earlier_one(tmp_path):
     stale = tmp_path / "last_converged.npz"
     stale.write_bytes(b"from an earlier, failed run")

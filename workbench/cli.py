@@ -9,6 +9,7 @@ error (a bug: please report the traceback).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -131,7 +132,7 @@ def remove_stale_outputs(out: Path, scene_name: str) -> None:
     """Files an earlier run of this scene left in ``out`` (a stale last_converged.npz would pass for
     this run's), removed before this run writes its own."""
     import shutil
-    for pattern in ("summary.json", "last_converged.npz", "furrow_profile.csv", f"{scene_name}.vtu",
+    for pattern in ("summary.json", "last_converged.npz", "resumed_from.npz", "furrow_profile.csv", f"{scene_name}.vtu",
                     f"{scene_name}_mid.vtu", f"{scene_name}_shell.vtu", f"{scene_name}*.png"):
         for path in out.glob(pattern):
             path.unlink()
@@ -145,7 +146,15 @@ def run(args) -> int:
     from .pipeline import run_scene
 
     t_start = time.perf_counter()
-    scene = load_scene(args.scene, args.set + (["viz.png=true"] if args.png else []))
+    overrides = args.set + (["viz.png=true"] if args.png else [])
+    if args.resume is not None:
+        resume = Path(args.resume).resolve()
+        # (a TOML string: the path quoted as TOML quotes it, for any characters it holds)
+        overrides.append("mechanics.resume_from=" + json.dumps(str(resume)))
+    scene = load_scene(args.scene, overrides)
+    if args.resume is not None and "morphogenesis" not in scene.stages():
+        raise SceneError(f"--resume {args.resume!r}: scene {scene.name!r} has no load path to continue "
+                         "(its needs do not include morphogenesis)")
     parallel.check_scene(scene)  # under mpirun: only what a distributed run computes
     root = parallel.is_root()
     out = output_folder(args.out, scene.name, check=root)
@@ -153,7 +162,14 @@ def run(args) -> int:
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
         raise SceneError(f"--time-limit {args.time_limit!r}: must be a positive number of seconds")
     if root:
+        start_state = Path(scene.mechanics.resume_from).read_bytes() if scene.mechanics.resume_from else None
         remove_stale_outputs(out, scene.name)
+        if start_state is not None:
+            # the start, kept in the output folder (the stale-file cleaning may just have removed
+            # it there, as last_converged.npz): what this run continued from stays with its results
+            kept = out / "resumed_from.npz"
+            kept.write_bytes(start_state)
+            scene = scene.replace(mechanics=dataclasses.replace(scene.mechanics, resume_from=str(kept.resolve())))
     if parallel.world() is not None:
         parallel.world().barrier()  # the folder exists and is clean before any rank writes into it
     try:
@@ -165,6 +181,8 @@ def run(args) -> int:
         return _stopped(exc, scene, out, time.perf_counter() - t_start, args.no_files)
     summary = results.summary()
     summary["mpi_ranks"] = parallel.ranks()
+    if args.resume is not None:
+        summary["resumed_from"] = str(Path(args.resume).resolve())
     if parallel.world() is not None:  # memory is per rank: rank 0 holds the whole mesh once, no elements
         import resource
         summary["peak_rss_mb_per_rank"] = parallel.world().gather(
@@ -396,6 +414,8 @@ def main(argv=None) -> int:
     p_run.add_argument("--png", action="store_true", help="draw the PNG as well (the same as --set viz.png=true)")
     p_run.add_argument("--time-limit", type=float, metavar="SECONDS",
                        help="stop the run after this many seconds (exit status 4), keeping what finished")
+    p_run.add_argument("--resume", metavar="STATE",
+                       help="continue the load path from a stopped run's state (its last_converged.npz)")
     p_study = sub.add_parser("study", help="run a scene's [study] and write study.csv")
     p_study.add_argument("scene", help="scene TOML file, e.g. geometries/annulus_appendix.toml")
     p_study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -784,7 +784,7 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
         problem.set_load(0.0)
         load = 0.0
     else:
-        _check_start(problem, start)
+        check_start(problem, start)
         problem.restore(start)
         load = start.load
     if behind is not None:
@@ -822,7 +822,7 @@ def _check_size(problem, state: State, what: str) -> None:
                              f"{problem.fes.ndof} dofs (another mesh, order or set of constraints)")
 
 
-def _check_start(problem, start: State) -> None:
+def check_start(problem, start: State) -> None:
     """A state to continue from belongs to this problem's path: same size, amplitudes on the path at
     its load."""
     _check_size(problem, start, "the state to continue from")

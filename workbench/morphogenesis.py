@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import MechanicsError
-from .mechanics import State, build_problem, solve_load_path
+from .errors import MechanicsError, SceneError
+from .mechanics import State, build_problem, check_start, load_state, solve_load_path
 from .sampling import evaluate_at
 from .scene import ACTIVE_AMPLITUDES
 
@@ -162,8 +162,16 @@ def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_st
     measure = _measure(scene)
     timings = {"mechanics_build": time.perf_counter() - t0}
     path, error = None, None
+    # mechanics.resume_from: a stopped run's last converged state, continued to the targets
+    start = None
+    if scene.mechanics.resume_from:
+        start = load_state(scene.mechanics.resume_from)
+        try:
+            check_start(problem, start)
+        except MechanicsError as exc:  # a state of another mesh, order or set of amplitudes
+            raise SceneError(f"mechanics.resume_from = {scene.mechanics.resume_from!r}: {exc}") from None
     try:
-        path = solve_load_path(problem, progress=progress, extra=lambda p: measure(p, scene))
+        path = solve_load_path(problem, progress=progress, extra=lambda p: measure(p, scene), start=start)
     except MechanicsError as exc:
         if raise_on_failure:
             raise

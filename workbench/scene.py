@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -415,7 +416,9 @@ class MechanicsSpec:
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
     AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean). Load path:
     ``steps`` equal increments of the amplitudes, halved on failure down to ``min_step``; Newton
-    stops when |du . r| < ``newton_tol`` E |Omega|."""
+    stops when |du . r| < ``newton_tol`` E |Omega|. ``resume_from``: a state file (a stopped run's
+    ``last_converged.npz``; relative paths from the scene file) the path continues from instead of
+    from 0, to the answer of an uninterrupted run (``workbench run SCENE --resume FILE``)."""
 
     material: str = "svk"
     E: float = 100.0
@@ -433,6 +436,7 @@ class MechanicsSpec:
     newton_tol: float = 1e-16
     newton_maxit: int = 25
     frames: int = 4
+    resume_from: str = ""
 
     @property
     def lame(self) -> tuple[float, float]:
@@ -470,6 +474,36 @@ class MechanicsSpec:
             raise SceneError(f"mechanics.newton_maxit = {self.newton_maxit!r}: must be 2..200")
         if not 0 <= self.frames <= 100:
             raise SceneError(f"mechanics.frames = {self.frames!r}: must be 0..100")
+        if self.resume_from:
+            _check_state_file(self.resume_from)
+
+    def cache_token(self):
+        """What a stage that reads the mechanics depends on: these values and, with ``resume_from``,
+        that file's version (a state saved again under the same name is another start)."""
+        if not self.resume_from:
+            return self
+        stat = os.stat(self.resume_from)
+        return (self, stat.st_mtime_ns, stat.st_size)
+
+
+def _check_state_file(path: str) -> None:
+    """mechanics.resume_from names a readable state (before any meshing; whether it belongs to this
+    scene's path is checked when the load path starts: its size needs the mesh)."""
+    import numpy as np
+
+    where = f"mechanics.resume_from = {path!r}"
+    if not os.path.isfile(path):
+        raise SceneError(f"{where}: no such file (a stopped run leaves last_converged.npz in its output folder)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in ("vector", "load", "amplitudes") if k not in data.files]
+            load = float(data["load"]) if "load" in data.files else None
+    except Exception as exc:  # numpy raises ValueError, OSError, zipfile errors on a damaged file
+        raise SceneError(f"{where}: not a saved state ({type(exc).__name__}: {exc})") from None
+    if missing:
+        raise SceneError(f"{where}: not a saved state (no {', '.join(missing)} in it)")
+    if not 0 <= load < 1:
+        raise SceneError(f"{where}: its load is {load!r}; a state to continue from has a load in [0, 1)")
 
 
 # amplitude names of each active-strain kind (the load path's end values, in [amplitudes])
@@ -782,4 +816,9 @@ def resolve_paths(data: dict, folder: Path) -> dict:
     fields = SHELLS[kind].path_fields
     resolved = {key: (str((folder / value).resolve()) if key in fields and isinstance(value, str) and value
                       and not Path(value).is_absolute() else value) for key, value in geometry.items()}
-    return {**data, "geometry": resolved}
+    out = {**data, "geometry": resolved}
+    mechanics = data.get("mechanics")
+    if isinstance(mechanics, Mapping) and isinstance(mechanics.get("resume_from"), str) and mechanics["resume_from"] \
+            and not Path(mechanics["resume_from"]).is_absolute():
+        out["mechanics"] = {**mechanics, "resume_from": str((folder / mechanics["resume_from"]).resolve())}
+    return out

@@ -229,7 +229,9 @@ def _value(scene: "Scene", path: str):
     node = scene
     for part in path.split("."):
         node = getattr(node, part)
-    return node
+    # a part of the scene that names a file adds the file's version (mechanics.resume_from)
+    token = getattr(node, "cache_token", None)
+    return token() if callable(token) else node
 
 
 def cache_key(name: str, scene: "Scene", dep_keys: dict) -> tuple:
