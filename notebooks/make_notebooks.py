@@ -74,7 +74,9 @@ is instant."""),
     new_code_cell("""import dataclasses, time
 import ipywidgets as widgets
 
-live_scene = scene.replace(order=min(scene.order, 3))  # the slider's resolution: one solve in about a second
+# the slider's resolution: one solve in about a second; where a thinner shell's curved elements
+# fold, the mesh is made finer there only (mesh.curving = "local"), not everywhere
+live_scene = scene.replace(order=min(scene.order, 3), mesh=dataclasses.replace(scene.mesh, curving="local"))
 h_slider = widgets.FloatSlider(value=scene.geometry.h, min=5.0, max=30.0, step=2.5, readout_format=".1f",
                                description="h [µm]", continuous_update=False)
 label = widgets.HTML()

@@ -145,3 +145,20 @@ def test_netgen_failing_at_every_curvature_safety_names_them_and_quotes_netgen(m
     assert "tried mesh.curvature_safety = " + ", ".join(f"{c:.4g}" for c in tried) in message
     assert "Netgen printed: ERROR: Problem in Surface mesh generation" in message
     assert info.value.curvature_safety == pytest.approx(tried[-1])
+
+
+def test_local_sizes_at_folded_elements_remove_the_folds_at_a_fraction_of_the_elements():
+    """The Table 1 ellipsoid at h = 12.5 µm, order 3: two curved elements fold on the curvature
+    safety 1.5 mesh (4 863 tets, measured). ``regenerate`` meshes it again at 2.25 (11 202 tets);
+    ``local`` asks for half the size at the folded elements only and ends fold-free with a few
+    more elements than the base mesh."""
+    data = {"kind": "ellipsoid", "order": 3, "geometry": {"h": 12.5},
+            "mesh": {"min_layers": 1, "curvature_safety": 1.5, "curving": "local"}}
+    base, _ = generate_mesh(scene_from_dict(data))
+    base.Curve(3)
+    assert curved_quality(base, 3)["inverted_elements"] > 0
+    result = mesh_scene(scene_from_dict(data))
+    assert result.quality["inverted_elements"] == 0
+    assert result.generation["curvature_safety"] == 1.5  # no global change of the sizes
+    assert result.generation["local_sizes_at_folds"] >= 2
+    assert base.ne <= result.mesh.ne < 1.1 * base.ne

@@ -249,11 +249,14 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     regenerated = [r for r in fresh if r["value"] == "12.5"]
     others = [r for r in fresh if r["value"] != "12.5"]
     assert len(regenerated) == 1 and len(others) == 2
-    assert {round(r["solve_s"], 1) for r in others} == {0.8}
-    assert [round(r["solve_and_view_s"], 1) for r in sorted(others, key=lambda r: r["solve_and_view_s"])] == [1.2, 1.3]
-    assert round(regenerated[0]["solve_s"], 1) == 2.1
-    assert ("re-solve 0.8 s in the kernel, 1.2-1.3 s with the 3D update, 2.1 s where the thinner shell's "
-            "mesh folds and is generated again") in readme
+    assert sorted(round(r["solve_s"], 1) for r in others) == [0.8, 0.9]
+    assert sorted(round(r["solve_and_view_s"], 1) for r in others) == [1.2, 1.3]
+    assert round(regenerated[0]["solve_s"], 1) == 1.8
+    for r in fresh:  # docs/performance.md's table
+        assert (f"| {float(r['value']):g} | {r['solve_s']:.2f} | {r['solve_and_view_s']:.2f} | {r['readout_s']:.2f} | "
+                f"{r['picture_s']:.2f} |") in performance
+    assert ("re-solve 0.8-0.9 s in the kernel, 1.2-1.3 s with the 3D update, 1.8 s where a thinner shell's curved "
+            "elements fold and the mesh is made finer there, `mesh.curving = \"local\"`") in readme
 
 # ---------------------------------------------------------------------------------------------
 # benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces

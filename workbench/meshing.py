@@ -72,23 +72,39 @@ def curved_quality(mesh: "Mesh", order: int) -> dict:
     1; a ratio <= 0 means the element folds (its map is not invertible: integrals count part of it
     twice). Only elements touching a curved boundary are sampled, the others are straight.
     Returns {"min_jacobian_ratio", "inverted_elements", "sampled_elements"}."""
+    if order <= 1 or mesh.ne == 0:  # (rank 0 of a distributed mesh holds no elements)
+        return {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
+    ratio, near = _jacobian_ratios(mesh, order)
+    return {"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
+            "sampled_elements": int(near.sum())}
+
+
+def _jacobian_ratios(mesh: "Mesh", order: int) -> tuple[np.ndarray, np.ndarray]:
+    """min det J / max det J of every element (1 where no vertex is on the boundary) and which
+    elements were sampled (:func:`curved_quality`)."""
     from ngsolve import specialcf
     from ngsolve.fem import Det
 
     from .sampling import evaluate_mapped, map_points, reference_lattice
 
-    if order <= 1 or mesh.ne == 0:  # (rank 0 of a distributed mesh holds no elements)
-        return {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
     ref, _ = (reference_lattice(order + 2) if mesh.dim == 3 else _triangle_lattice(order + 2))
     det = Det(specialcf.JacobianMatrix(mesh.dim))
     values = evaluate_mapped(det, map_points(mesh, ref))[:, 0].reshape(mesh.ne, -1)
     near = np.zeros(mesh.ne, dtype=bool)
-    touching = _elements_touching_boundary(mesh)
-    near[touching] = True
-    ratio = values.min(axis=1) / values.max(axis=1)
-    ratio = np.where(near, ratio, 1.0)
-    return {"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
-            "sampled_elements": int(near.sum())}
+    near[_elements_touching_boundary(mesh)] = True
+    return np.where(near, values.min(axis=1) / values.max(axis=1), 1.0), near
+
+
+def _fold_restrictions(mesh: "Mesh", folded: np.ndarray, refinements: int) -> np.ndarray:
+    """Rows (x, y, z, h) asking the base mesh for half the size of each folded element there: its
+    centroid, and its longest edge x 2^refinements (the base element it came from) / 2."""
+    ngm = mesh.ngmesh
+    points = np.asarray(ngm.Coordinates(), dtype=float)
+    cells = (ngm.Elements3D() if mesh.dim == 3 else ngm.Elements2D()).NumPy()["nodes"][:, :mesh.dim + 1]
+    corners = points[cells[folded].astype(np.int64) - 1]  # (k, 4, 3)
+    pairs = [(i, j) for i in range(corners.shape[1]) for j in range(i)]
+    longest = np.max([np.linalg.norm(corners[:, i] - corners[:, j], axis=1) for i, j in pairs], axis=0)
+    return np.column_stack([corners.mean(axis=1), longest * 2 ** refinements / 2])
 
 
 # how many orders above the elements' own a geometry may be curved where the elements' own order folds
@@ -441,7 +457,9 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     again with curvature_safety x 1.5 until no element folds (Netgen sizes elements by the radius of
     curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it. A geometry
     Netgen itself gives up on (a thin shell under curvature-sized elements) is retried the same
-    way, whatever ``mesh.curving`` says; the mesh summary lists where it failed.
+    way, whatever ``mesh.curving`` says; the mesh summary lists where it failed. ``"local"``
+    generates it again with half the size at the folded elements only (Netgen's local size
+    restrictions), as often.
     ``check_orders``: the mesh must also not fold when curved at these orders (a p-study curves one
     mesh at several); it is returned curved at ``scene.order``. ``restrictions``: local sizes
     (rows x, y, z, h) for :func:`generate_mesh` (adaptive remeshing)."""
@@ -458,6 +476,7 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
     cs = scene.mesh.curvature_safety
     t_generate = t_refine = t_curve = t_check = 0.0
     netgen_failures = []  # the curvature safeties Netgen gave up at
+    fold_restrictions = 0  # local sizes asked at folded elements (mesh.curving = "local")
     for attempt in range(MAX_REGENERATIONS + 1):
         t0 = time.perf_counter()
         try:
@@ -484,24 +503,39 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
             cs = finer
             continue
         quality = {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
+        folded = np.zeros(mesh.ne, dtype=bool)
         for order in sorted(set(check_orders) - {scene.order}) + [scene.order]:
             t0 = time.perf_counter()
             mesh.Curve(order)
             t_curve += time.perf_counter() - t0
             t0 = time.perf_counter()
-            q = curved_quality(mesh, order)
+            if order <= 1 or mesh.ne == 0:
+                q = curved_quality(mesh, order)
+            else:  # (curved_quality, keeping which elements fold)
+                ratio, near = _jacobian_ratios(mesh, order)
+                folded |= ratio <= 0
+                q = {"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
+                     "sampled_elements": int(near.sum())}
             quality = {"min_jacobian_ratio": min(quality["min_jacobian_ratio"], q["min_jacobian_ratio"]),
                        "inverted_elements": max(quality["inverted_elements"], q["inverted_elements"]),
                        "sampled_elements": q["sampled_elements"]}
             t_check += time.perf_counter() - t0
         if quality["inverted_elements"] == 0 or scene.mesh.curving == "keep" or attempt == MAX_REGENERATIONS:
             break
+        if scene.mesh.curving == "local":
+            # half the size at the folded elements only, on top of what was asked before
+            rows = _fold_restrictions(mesh, np.flatnonzero(folded), refinements)
+            restrictions = rows if restrictions is None else np.vstack([restrictions, rows])
+            fold_restrictions += len(rows)
+            continue
         if estimate_elements(scene, cs * CURVATURE_SAFETY_STEP)["elements"] > scene.mesh.max_elements:
             break  # a finer base mesh would exceed the element budget: keep this one, and say so
         cs *= CURVATURE_SAFETY_STEP
     generation = {"curvature_safety": cs, "regenerations": attempt}
     if netgen_failures:
         generation["netgen_failed_at_curvature_safety"] = netgen_failures
+    if fold_restrictions:
+        generation["local_sizes_at_folds"] = fold_restrictions
     if not scene.geometry.refinable:
         generation["maxh_um"] = maxh_used
     t0 = time.perf_counter()
