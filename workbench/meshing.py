@@ -280,7 +280,7 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
     restrictions = None if restrictions is None or len(restrictions) == 0 else np.asarray(restrictions, dtype=float)
     t0 = time.perf_counter()
     runtime.check_deadline("meshing")
-    console = _netgen_console()
+    console = _NetgenConsole()
     try:
         # a daemonic process (a Dask or multiprocessing pool worker) may not start children: there
         # Netgen runs in process, and the pool's own timeout is what bounds it
@@ -295,14 +295,15 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
         else:
             with console:
                 ngmesh = _netgen(shell, params, restrictions)
-    except (KeyboardInterrupt, BudgetError):
+    except (KeyboardInterrupt, BudgetError, MeshingError):  # (ours: e.g. a given mesh asked to remesh)
         raise
     except Exception as exc:  # netgen raises NgException (a plain Exception)
         said = " ".join(console.text().split())
+        printed = f" (Netgen printed: {said})" if said and said not in str(exc) else ""
         raise NetgenFailure(
             f"Netgen could not mesh {shell.kind} geometry {shell} with "
             + ", ".join(f"{k} = {v:g}" for k, v in params.items())
-            + f": {exc}" + (f" (Netgen printed: {said})" if said and said not in str(exc) else "") + "; where the shell is thin or strongly curved, raise curvature_safety or lower maxh",
+            + f": {exc}{printed}; where the shell is thin or strongly curved, raise curvature_safety or lower maxh",
             curvature_safety=cs) from None
     mesh = Mesh(ngmesh)
     if mesh.ne == 0:
@@ -310,7 +311,7 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
     return mesh, time.perf_counter() - t0
 
 
-class _netgen_console:
+class _NetgenConsole:
     """Netgen's own console lines (" ERROR: Problem in Surface mesh generation", printed to the
     process's stdout by its C++ code) kept out of the user's terminal or notebook: the mesher may
     retry and succeed, and a failure's message quotes them (``text()``)."""
@@ -378,7 +379,7 @@ def _netgen(shell, params: dict, restrictions: np.ndarray | None):
 
 def _mesh_worker(shell, params, restrictions, path, error_path):  # runs in the worker process
     try:
-        console = _netgen_console()
+        console = _NetgenConsole()
         with console:
             ngmesh = _netgen(shell, params, restrictions)
         ngmesh.Save(path)
@@ -421,7 +422,7 @@ def _generate_in_worker(shell, params, restrictions=None):
                     worker.join()
         if worker.exitcode != 0:
             message = Path(error_path).read_text() if Path(error_path).exists() else f"exit code {worker.exitcode}"
-            raise MeshingError(f"Netgen failed: {message}")
+            raise RuntimeError(f"Netgen failed in the worker: {message}")  # (generate_mesh names the geometry)
         ngmesh = netgen.meshing.Mesh()
         ngmesh.Load(path)
     geometry = shell.csg()
