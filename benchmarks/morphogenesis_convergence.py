@@ -3,7 +3,8 @@ default VFI load path (geometries/vfi_bean.toml, folded) and of the paper's hard
 (vfi_bean_hard_yolk.toml), and the posterior tip of the default GBE path (gbe_bean.toml): on the
 scene's mesh at P2, at P3 (p-refinement; on the scene's mesh unless P3 curving folds one of its
 elements, then on the finer mesh the mesher regenerates, mesh.curving = regenerate: the table
-gives the tetrahedra) and one uniform refinement at P2 (h-refinement, each tetrahedron into 8).
+gives the tetrahedra), at P3 with mesh.curving = local (only the folded elements made finer) and
+one uniform refinement at P2 (h-refinement, each tetrahedron into 8).
 The digits two levels share are the digits the closing note states.
 
     python benchmarks/morphogenesis_convergence.py [SCENE ...] [--levels p2,p3,refined]
@@ -23,6 +24,8 @@ QOI = {"vfi_bean": "invagination_depth_um", "vfi_bean_hard_yolk": "invagination_
        "gbe_bean": "posterior_tip_percent_el"}
 LEVELS = {"p2": ("P2, scene mesh", []),
           "p3": ("P3", ["order=3", "mechanics.order=3"]),
+          # P3 where the folded elements are made finer only (not the whole mesh regenerated)
+          "p3_local": ("P3, folds made finer locally", ["order=3", "mechanics.order=3", "mesh.curving='local'"]),
           "refined": ("P2, refined once", ["mesh.refinements=1"])}
 
 

@@ -142,6 +142,13 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
     assert folded[1]["rel_diff_to_refined"] < 0.05 < folded[0]["rel_diff_to_refined"]
     assert round(folded[1]["rel_diff_to_refined"], 3) == 0.037
     assert [r["ne"] for r in folded] == [2524, 5466, 20192] and all(r["completed"] for r in folded)
+    local = rows[("vfi_bean", "P3, folds made finer locally")]
+    assert (local["ne"], local["ndof"], round(local["qoi"], 1), local["completed"]) == (2526, 45494, 27.0, True)
+    assert round(local["rel_diff_to_refined"], 3) == 0.053 and folded[1]["ndof"] == 98558
+    assert round(local["wall_s"]) == 99 and round(folded[1]["wall_s"]) == 1364
+    readme = (ROOT / "README.md").read_text()
+    assert ("(`mesh.curving = \"local\"`: 2 526\ntetrahedra, 45 494 dofs against 98 558) gives 27.0 µm (5.3 % above "
+            "the refined mesh) in 99 s, where\nthe regenerated mesh's P3 took 1 364 s") in readme
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714]
     gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
