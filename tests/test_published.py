@@ -151,8 +151,14 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
             "the refined mesh) in 99 s, where\nthe regenerated mesh's P3 took 1 364 s") in readme
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714]
+    hard_local = rows[("vfi_bean_hard_yolk", "P3, folds made finer locally")]
+    assert round(hard_local["qoi"], 3) == 0.716 and (round(hard_local["wall_s"]), round(hard[1]["wall_s"])) == (67, 305)
+    assert "(0.716 µm at P3 with the folds made finer locally, in 67 s against 305 s)" in readme
+    gbe_local = rows[("gbe_bean", "P3, folds made finer locally")]
     gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 2) for r in gbe] == [5.50, 5.48, 5.48] and gbe[0]["rel_diff_to_refined"] < 0.005
+    assert round(gbe_local["qoi"], 2) == 5.48 and (round(gbe_local["wall_s"]), round(gbe[1]["wall_s"])) == (90, 602)
+    assert "P3 with the folds made finer locally 5.48 % EL, in 90 s\nagainst 602 s" in readme
 
 
 @pytest.mark.slow
