@@ -150,7 +150,7 @@ def test_netgen_failing_at_every_curvature_safety_names_them_and_quotes_netgen(m
 def test_local_sizes_at_folded_elements_remove_the_folds_at_a_fraction_of_the_elements():
     """The Table 1 ellipsoid at h = 12.5 µm, order 3: two curved elements fold on the curvature
     safety 1.5 mesh (4 863 tets, measured). ``regenerate`` meshes it again at 2.25 (11 202 tets);
-    ``local`` asks for half the size at the folded elements only and ends fold-free with a few
+    ``local`` asks for a third of the size at the folded elements only and ends fold-free with a few
     more elements than the base mesh."""
     data = {"kind": "ellipsoid", "order": 3, "geometry": {"h": 12.5},
             "mesh": {"min_layers": 1, "curvature_safety": 1.5, "curving": "local"}}

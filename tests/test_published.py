@@ -143,22 +143,22 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
     assert round(folded[1]["rel_diff_to_refined"], 3) == 0.037
     assert [r["ne"] for r in folded] == [2524, 5466, 20192] and all(r["completed"] for r in folded)
     local = rows[("vfi_bean", "P3, folds made finer locally")]
-    assert (local["ne"], local["ndof"], round(local["qoi"], 1), local["completed"]) == (2526, 45494, 27.0, True)
+    assert (local["ne"], local["ndof"], round(local["qoi"], 1), local["completed"]) == (2564, 46166, 27.0, True)
     assert round(local["rel_diff_to_refined"], 3) == 0.053 and folded[1]["ndof"] == 98558
-    assert round(local["wall_s"]) == 99 and round(folded[1]["wall_s"]) == 1364
+    assert round(local["wall_s"]) == 106 and round(folded[1]["wall_s"]) == 1364
     readme = (ROOT / "README.md").read_text()
-    assert ("(`mesh.curving = \"local\"`: 2 526\ntetrahedra, 45 494 dofs against 98 558) gives 27.0 µm (5.3 % above "
-            "the refined mesh) in 99 s, where\nthe regenerated mesh's P3 took 1 364 s") in readme
+    assert ("(`mesh.curving = \"local\"`: 2 564\ntetrahedra, 46 166 dofs against 98 558) gives 27.0 µm (5.3 % above "
+            "the refined mesh) in 106 s, where\nthe regenerated mesh's P3 took 1 364 s") in readme
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714]
     hard_local = rows[("vfi_bean_hard_yolk", "P3, folds made finer locally")]
-    assert round(hard_local["qoi"], 3) == 0.716 and (round(hard_local["wall_s"]), round(hard[1]["wall_s"])) == (67, 305)
-    assert "(0.716 µm at P3 with the folds made finer locally, in 67 s against 305 s)" in readme
+    assert round(hard_local["qoi"], 3) == 0.716 and (round(hard_local["wall_s"]), round(hard[1]["wall_s"])) == (65, 305)
+    assert "(0.716 µm at P3 with the folds made finer locally, in 65 s against 305 s)" in readme
     gbe_local = rows[("gbe_bean", "P3, folds made finer locally")]
     gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 2) for r in gbe] == [5.50, 5.48, 5.48] and gbe[0]["rel_diff_to_refined"] < 0.005
-    assert round(gbe_local["qoi"], 2) == 5.48 and (round(gbe_local["wall_s"]), round(gbe[1]["wall_s"])) == (90, 602)
-    assert "P3 with the folds made finer locally 5.48 % EL, in 90 s\nagainst 602 s" in readme
+    assert round(gbe_local["qoi"], 2) == 5.48 and (round(gbe_local["wall_s"]), round(gbe[1]["wall_s"])) == (99, 602)
+    assert "P3 with the folds made finer locally 5.48 % EL, in 99 s\nagainst 602 s" in readme
 
 
 @pytest.mark.slow
@@ -263,12 +263,12 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     others = [r for r in fresh if r["value"] != "12.5"]
     assert len(regenerated) == 1 and len(others) == 2
     assert sorted(round(r["solve_s"], 1) for r in others) == [0.8, 0.9]
-    assert sorted(round(r["solve_and_view_s"], 1) for r in others) == [1.2, 1.3]
-    assert round(regenerated[0]["solve_s"], 1) == 1.8
+    assert sorted(round(r["solve_and_view_s"], 1) for r in others) == [1.3, 1.4]
+    assert round(regenerated[0]["solve_s"], 1) == 1.2
     for r in fresh:  # docs/performance.md's table
         assert (f"| {float(r['value']):g} | {r['solve_s']:.2f} | {r['solve_and_view_s']:.2f} | {r['readout_s']:.2f} | "
                 f"{r['picture_s']:.2f} |") in performance
-    assert ("re-solve 0.8-0.9 s in the kernel, 1.2-1.3 s with the 3D update, 1.8 s where a thinner shell's curved "
+    assert ("re-solve 0.8-0.9 s in the kernel, 1.3-1.4 s with the 3D update, 1.2 s where a thinner shell's curved "
             "elements fold and the mesh is made finer there, `mesh.curving = \"local\"`") in readme
 
 # ---------------------------------------------------------------------------------------------

@@ -96,15 +96,17 @@ def _jacobian_ratios(mesh: "Mesh", order: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _fold_restrictions(mesh: "Mesh", folded: np.ndarray, refinements: int) -> np.ndarray:
-    """Rows (x, y, z, h) asking the base mesh for half the size of each folded element there: its
-    centroid, and its longest edge x 2^refinements (the base element it came from) / 2."""
+    """Rows (x, y, z, h) asking the base mesh for a third of the size of each folded element there:
+    its centroid, and its longest edge x 2^refinements (the base element it came from) / 3. (A
+    half left a fold next to the first ones on the h = 12.5 µm ellipsoid and on the bean at P3, a
+    second regeneration each; a third needs one: 4 908 and 2 549 tets, measured.)"""
     ngm = mesh.ngmesh
     points = np.asarray(ngm.Coordinates(), dtype=float)
     cells = (ngm.Elements3D() if mesh.dim == 3 else ngm.Elements2D()).NumPy()["nodes"][:, :mesh.dim + 1]
     corners = points[cells[folded].astype(np.int64) - 1]  # (k, 4, 3)
     pairs = [(i, j) for i in range(corners.shape[1]) for j in range(i)]
     longest = np.max([np.linalg.norm(corners[:, i] - corners[:, j], axis=1) for i, j in pairs], axis=0)
-    return np.column_stack([corners.mean(axis=1), longest * 2 ** refinements / 2])
+    return np.column_stack([corners.mean(axis=1), longest * 2 ** refinements / 3])
 
 
 # how many orders above the elements' own a geometry may be curved where the elements' own order folds
@@ -459,7 +461,7 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it. A geometry
     Netgen itself gives up on (a thin shell under curvature-sized elements) is retried the same
     way, whatever ``mesh.curving`` says; the mesh summary lists where it failed. ``"local"``
-    generates it again with half the size at the folded elements only (Netgen's local size
+    generates it again with a third of the size at the folded elements only (Netgen's local size
     restrictions), as often.
     ``check_orders``: the mesh must also not fold when curved at these orders (a p-study curves one
     mesh at several); it is returned curved at ``scene.order``. ``restrictions``: local sizes
@@ -524,7 +526,7 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
         if quality["inverted_elements"] == 0 or scene.mesh.curving == "keep" or attempt == MAX_REGENERATIONS:
             break
         if scene.mesh.curving == "local":
-            # half the size at the folded elements only, on top of what was asked before
+            # a third of the size at the folded elements only, on top of what was asked before
             rows = _fold_restrictions(mesh, np.flatnonzero(folded), refinements)
             restrictions = rows if restrictions is None else np.vstack([restrictions, rows])
             fold_restrictions += len(rows)

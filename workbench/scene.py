@@ -50,8 +50,8 @@ class MeshSpec:
     ``curvature_safety`` is Netgen's curvaturesafety (smaller = coarser along curved surfaces).
     ``refinements`` extra uniform refinements (each tetrahedron into 8) are applied on top (for
     h-studies). ``curving``: where a curved element folds (det J <= 0), ``regenerate`` the base
-    mesh with a larger curvature safety (finer everywhere along curved faces), ``local``: with half
-    the size at the folded elements only (the Table 1 ellipsoid at h = 12.5 µm, order 3: 4 872
+    mesh with a larger curvature safety (finer everywhere along curved faces), ``local``: with a third
+    of the size at the folded elements only (the Table 1 ellipsoid at h = 12.5 µm, order 3: 4 908
     elements instead of 11 202, measured), or ``keep`` it (and report it)."""
 
     maxh: float = 1e10
