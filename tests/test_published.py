@@ -251,6 +251,7 @@ def test_readme_default_run_numbers_are_the_benchmarks():
             f"{bare['median_wall_s']:.2f} s and {bare['peak_rss_mib']:.0f} MiB") in readme
     assert f"a wall ratio of {run['wall_ratio']:.2f}" in readme
     assert f"takes the ratio to {rows['workbench run, viz.subdivision=1']['wall_ratio']:.2f}" in readme
+    assert f"`--png` adds {rows['workbench run --png']['median_wall_s'] - run['median_wall_s']:.1f} s" in readme
     stages = data["workbench_stage_median_s"]
     assert f"the middle surface ({stages['middle_surface']:.2f} s, from 0.44)" in readme
     for name, row in rows.items():
