@@ -484,7 +484,10 @@ class MechanicsSpec:
         that file's version (a state saved again under the same name is another start)."""
         if not self.resume_from:
             return self
-        stat = os.stat(self.resume_from)
+        try:
+            stat = os.stat(self.resume_from)
+        except OSError:  # gone since the scene was checked: the stage says so when it reads it
+            return (self, None, None)
         return (self, stat.st_mtime_ns, stat.st_size)
 
 
