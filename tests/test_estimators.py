@@ -44,6 +44,7 @@ def test_dorfler_marks_the_bulk():
     assert dorfler_mark(local, 1.0).all()
 
 
+@pytest.mark.slow  # 29 s; the default suite keeps the adaptive loop's fold and hp tests
 def test_adaptive_loop_keeps_geometry_curved_and_efficiency_bounded():
     scene = scene_from_dict(dict(SPHERE, order=2))
     exact = scene.geometry.exact_thickness_potential()
@@ -201,7 +202,9 @@ EFFICIENCY_CASES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(EFFICIENCY_CASES))
+# (the prolate shell at orders 1-4 runs with -m slow: 14 s, and the default suite is near its 10 min)
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "prolate" else c
+                                  for c in sorted(EFFICIENCY_CASES)])
 @pytest.mark.parametrize("orders", [(1, 2, 3, 4), pytest.param((5, 6), marks=pytest.mark.slow)])
 def test_equilibrated_estimator_holds_at_every_order(case, orders):
     """The equilibrated flux's efficiency eta / |V - V_h| stays within [0.5, 2] for p = 1..6 (the ZZ

@@ -69,6 +69,7 @@ def test_refined_curved_volume_falls_at_the_curving_rate(kind, data, target):
         assert errors[6][1] <= target
 
 
+@pytest.mark.slow  # 18 s: the default suite is near its 10 min; the curving-rate tests stay in it
 def test_sphere_normal_angle_falls_with_the_order_on_a_refined_mesh():
     """n0 = grad V3 / |grad V3| against e_r on the V3 = 0 surface of the two-layer sphere (refined
     once): the largest angle falls with p (measured 6.8 / 10.3 / 9.8 deg at p = 4 / 3 / 6 on the
