@@ -147,8 +147,8 @@ def run(args) -> int:
 
     t_start = time.perf_counter()
     overrides = args.set + (["viz.png=true"] if args.png else [])
-    if args.resume is not None:
-        resume = Path(args.resume).resolve()
+    resume = Path(args.resume).resolve() if args.resume is not None else None
+    if resume is not None:
         # (a TOML string: the path quoted as TOML quotes it, for any characters it holds)
         overrides.append("mechanics.resume_from=" + json.dumps(str(resume)))
     scene = load_scene(args.scene, overrides)
@@ -181,8 +181,8 @@ def run(args) -> int:
         return _stopped(exc, scene, out, time.perf_counter() - t_start, args.no_files)
     summary = results.summary()
     summary["mpi_ranks"] = parallel.ranks()
-    if args.resume is not None:
-        summary["resumed_from"] = str(Path(args.resume).resolve())
+    if resume is not None:
+        summary["resumed_from"] = str(resume)
     if parallel.world() is not None:  # memory is per rank: rank 0 holds the whole mesh once, no elements
         import resource
         summary["peak_rss_mb_per_rank"] = parallel.world().gather(

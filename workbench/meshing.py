@@ -72,16 +72,14 @@ def curved_quality(mesh: "Mesh", order: int) -> dict:
     1; a ratio <= 0 means the element folds (its map is not invertible: integrals count part of it
     twice). Only elements touching a curved boundary are sampled, the others are straight.
     Returns {"min_jacobian_ratio", "inverted_elements", "sampled_elements"}."""
+    return _quality_and_folds(mesh, order)[0]
+
+
+def _quality_and_folds(mesh: "Mesh", order: int) -> tuple[dict, np.ndarray]:
+    """:func:`curved_quality` and which elements fold (a boolean per element)."""
     if order <= 1 or mesh.ne == 0:  # (rank 0 of a distributed mesh holds no elements)
-        return {"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0}
-    ratio, near = _jacobian_ratios(mesh, order)
-    return {"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
-            "sampled_elements": int(near.sum())}
-
-
-def _jacobian_ratios(mesh: "Mesh", order: int) -> tuple[np.ndarray, np.ndarray]:
-    """min det J / max det J of every element (1 where no vertex is on the boundary) and which
-    elements were sampled (:func:`curved_quality`)."""
+        return ({"min_jacobian_ratio": 1.0, "inverted_elements": 0, "sampled_elements": 0},
+                np.zeros(mesh.ne, dtype=bool))
     from ngsolve import specialcf
     from ngsolve.fem import Det
 
@@ -92,7 +90,9 @@ def _jacobian_ratios(mesh: "Mesh", order: int) -> tuple[np.ndarray, np.ndarray]:
     values = evaluate_mapped(det, map_points(mesh, ref))[:, 0].reshape(mesh.ne, -1)
     near = np.zeros(mesh.ne, dtype=bool)
     near[_elements_touching_boundary(mesh)] = True
-    return np.where(near, values.min(axis=1) / values.max(axis=1), 1.0), near
+    ratio = np.where(near, values.min(axis=1) / values.max(axis=1), 1.0)
+    return ({"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
+             "sampled_elements": int(near.sum())}, ratio <= 0)
 
 
 def _fold_restrictions(mesh: "Mesh", folded: np.ndarray, refinements: int) -> np.ndarray:
@@ -300,12 +300,10 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
     except (KeyboardInterrupt, BudgetError, MeshingError):  # (ours: e.g. a given mesh asked to remesh)
         raise
     except Exception as exc:  # netgen raises NgException (a plain Exception)
-        said = " ".join(console.text().split())
-        printed = f" (Netgen printed: {said})" if said and said not in str(exc) else ""
         raise NetgenFailure(
             f"Netgen could not mesh {shell.kind} geometry {shell} with "
             + ", ".join(f"{k} = {v:g}" for k, v in params.items())
-            + f": {exc}{printed}; where the shell is thin or strongly curved, raise curvature_safety or lower maxh",
+            + f": {console.quoted(exc)}; where the shell is thin or strongly curved, raise curvature_safety or lower maxh",
             curvature_safety=cs) from None
     mesh = Mesh(ngmesh)
     if mesh.ne == 0:
@@ -316,7 +314,7 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
 class _NetgenConsole:
     """Netgen's own console lines (" ERROR: Problem in Surface mesh generation", printed to the
     process's stdout by its C++ code) kept out of the user's terminal or notebook: the mesher may
-    retry and succeed, and a failure's message quotes them (``text()``)."""
+    retry and succeed, and a failure's message quotes them (:meth:`quoted`)."""
 
     def __init__(self):
         self._text, self._saved = "", None
@@ -353,8 +351,11 @@ class _NetgenConsole:
         self._file.close()
         return False
 
-    def text(self) -> str:
-        return self._text
+    def quoted(self, exc) -> str:
+        """``exc``'s message, and what Netgen printed where the message does not say it already."""
+        said = " ".join(self._text.split())
+        message = str(exc) or type(exc).__name__
+        return message + (f" (Netgen printed: {said})" if said and said not in message else "")
 
 
 def _netgen(shell, params: dict, restrictions: np.ndarray | None):
@@ -386,9 +387,8 @@ def _mesh_worker(shell, params, restrictions, path, error_path):  # runs in the 
             ngmesh = _netgen(shell, params, restrictions)
         ngmesh.Save(path)
     except Exception as exc:
-        said = " ".join(console.text().split())
         with open(error_path, "w") as fh:
-            fh.write((str(exc) or type(exc).__name__) + (f" (Netgen printed: {said})" if said and said not in str(exc) else ""))
+            fh.write(console.quoted(exc))
         raise SystemExit(1)
 
 
@@ -512,13 +512,8 @@ def _mesh_serial(scene: Any, check_orders: tuple[int, ...] = (), restrictions: n
             mesh.Curve(order)
             t_curve += time.perf_counter() - t0
             t0 = time.perf_counter()
-            if order <= 1 or mesh.ne == 0:
-                q = curved_quality(mesh, order)
-            else:  # (curved_quality, keeping which elements fold)
-                ratio, near = _jacobian_ratios(mesh, order)
-                folded |= ratio <= 0
-                q = {"min_jacobian_ratio": float(ratio.min()), "inverted_elements": int((ratio <= 0).sum()),
-                     "sampled_elements": int(near.sum())}
+            q, folds = _quality_and_folds(mesh, order)
+            folded |= folds
             quality = {"min_jacobian_ratio": min(quality["min_jacobian_ratio"], q["min_jacobian_ratio"]),
                        "inverted_elements": max(quality["inverted_elements"], q["inverted_elements"]),
                        "sampled_elements": q["sampled_elements"]}
