@@ -202,8 +202,9 @@ EFFICIENCY_CASES = {
 }
 
 
-# (the prolate shell at orders 1-4 runs with -m slow: 14 s, and the default suite is near its 10 min)
-@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "prolate" else c
+# (the prolate and V_theta shells at orders 1-4 run with -m slow: 14 and 17 s, and the default suite
+# is near its 10 min; the sphere keeps the p-robustness check in it)
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c != "sphere" else c
                                   for c in sorted(EFFICIENCY_CASES)])
 @pytest.mark.parametrize("orders", [(1, 2, 3, 4), pytest.param((5, 6), marks=pytest.mark.slow)])
 def test_equilibrated_estimator_holds_at_every_order(case, orders):

@@ -469,6 +469,7 @@ def _check_study_rows(new, stored):
         assert a["error_h1"] == pytest.approx(b["error_h1"], rel=1e-6)
 
 
+@pytest.mark.slow  # 18 s; the default suite reads the G-P3 table back (test_g_p3_*) and keeps near its 10 min
 def test_g_p3_hp_rows_of_the_tight_theta_scene():
     """The hp rows of error_vs_time.json on the hardest scene, up to the first one below the
     relative energy error 1e-6 (step 3, 43 739 dofs), recomputed: the same dofs, orders and errors."""
