@@ -6,10 +6,12 @@ Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced fo
 vitelline contact and a hard yolk: the paper's constraints) ramped to alpha_z = 1.0 (the band's
 cells doubled along AP) with alpha_theta = -0.5 (halved across: det Fa = 1) in ``STEPS``
 increments. At every converged state: the posterior tip (its z in % egg length from the posterior
-pole and its shift in µm), min det F, the yolk pressure and the lowest eigenvalue of the constrained
-tangent (workbench.stability, mu h^2/E: > 0 stable).
+pole and its shift in µm), the band's own elongation (its apical ventral midline's change of length)
+beside the elongation its active strain alone asks for (workbench.morphogenesis.band_elongation),
+min det F, the yolk pressure and the lowest eigenvalue of the constrained tangent
+(workbench.stability, mu h^2/E: > 0 stable).
 
-    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean (~25 min on 2 cores)
+    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean (~4 min on 2 cores)
     python benchmarks/germband.py --replay        # the tables from results/germband.json
 
 Prints one table per curve and a summary; writes benchmarks/results/germband.json (merged per curve).
@@ -37,7 +39,7 @@ CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.materi
 
 def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
     from workbench import mechanics
-    from workbench.morphogenesis import posterior_tip
+    from workbench.morphogenesis import germ_band
     from workbench.pipeline import run_scene
     from workbench.scene import load_scene
 
@@ -46,12 +48,14 @@ def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
     problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
                                       normal=res.frames.normal)
 
-    steps, reason, wall = traced_path(problem, lambda p: posterior_tip(p, scene))
+    steps, reason, wall = traced_path(problem, lambda p: germ_band(p, scene))
     posterior, anterior = scene.geometry.egg_extent()
     length = anterior - posterior
     rows = [{"load": s["load"], "alpha_z": s["amplitudes"]["alpha_z"], "alpha_theta": s["amplitudes"]["alpha_theta"],
              "tip_percent_el": float(s["posterior_tip_percent_el"]), "tip_shift_um": s["posterior_tip_shift_um"],
              "tip_shift_percent_el": 100 * s["posterior_tip_shift_um"] / length,
+             "band_length_um": s["band_length_um"], "band_elongation_percent": s["band_elongation_percent"],
+             "band_free_elongation_percent": s["band_free_elongation_percent"],
              "min_det_F": s["min_det_F"], "lowest_h2_over_E": s["lowest_h2_over_E"],
              "yolk_pressure_Pa": s.get("yolk_pressure_Pa"), "newton_iterations": s["newton_iterations"]}
             for s in steps]
@@ -63,10 +67,11 @@ def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
 def print_curve(c: dict) -> None:
     print(f"\n{c['curve']} ({c['ndof']} dofs, {c['wall_s']:.0f} s): {c['stopped']}")
     print(f"{'alpha_z':>8} {'alpha_th':>8} {'tip %EL':>8} {'shift um':>9} {'shift %EL':>9} {'min detF':>8} "
-          f"{'mu h2/E':>10} {'p yolk Pa':>9} {'its':>4}")
+          f"{'band %':>7} {'free %':>7} {'mu h2/E':>10} {'p yolk Pa':>9} {'its':>4}")
     for r in c["rows"]:
         print(f"{r['alpha_z']:>8.4f} {r['alpha_theta']:>8.4f} {r['tip_percent_el']:>8.2f} {r['tip_shift_um']:>9.2f} "
-              f"{r['tip_shift_percent_el']:>9.2f} {r['min_det_F']:>8.3f} {r['lowest_h2_over_E']:>10.3g} "
+              f"{r['tip_shift_percent_el']:>9.2f} {r['min_det_F']:>8.3f} {r.get('band_elongation_percent', float('nan')):>7.2f} "
+              f"{r.get('band_free_elongation_percent', float('nan')):>7.2f} {r['lowest_h2_over_E']:>10.3g} "
               f"{r['yolk_pressure_Pa']:>9.3g} {r['newton_iterations']:>4}")
 
 
@@ -88,11 +93,12 @@ def main() -> None:
             c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS, name="alpha_z", end=ALPHA_Z)
             print_curve(c)
         path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
-    print(f"\n{'curve':>12} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'wall s':>7}")
+    print(f"\n{'curve':>12} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'band %':>7} {'wall s':>7}")
     for c in curves.values():
         last = c["rows"][-1]
         print(f"{c['curve']:>12} {c['stopped'][:52]:>52} {last['alpha_z']:>8.4f} {last['tip_shift_um']:>12.2f} "
-              f"{last['tip_shift_percent_el']:>6.2f} {c['wall_s']:>7.0f}")
+              f"{last['tip_shift_percent_el']:>6.2f} {last.get('band_elongation_percent', float('nan')):>7.2f} "
+              f"{c['wall_s']:>7.0f}")
     print(f"wrote {path}")
 
 

@@ -539,6 +539,69 @@ def test_the_bean_spin_about_its_axis_is_pinned(vfi_bean):
     assert 1e-3 < lowest < 1e-1, lowest
 
 
+def test_the_load_path_frames_show_the_section_asked_for(vfi_bean, tmp_path):
+    """viz.render_state draws the transverse section (the furrow, coloured by |u|) and the sagittal
+    one (the germ band's AP extension, coloured by u_z): two different pictures with content; any
+    other section is refused before drawing."""
+    from workbench.viz import render_state
+
+    m = vfi_bean.morphogenesis
+    images = {}
+    for section in ("transverse", "sagittal"):
+        images[section] = render_state(m, tmp_path / f"{section}.png", z_cut=vfi_bean.scene.active.center_z,
+                                       section=section)
+        assert images[section].std() > 5 and (tmp_path / f"{section}.png").stat().st_size > 10_000
+    assert np.abs(images["transverse"].astype(float) - images["sagittal"]).mean() > 5
+    with pytest.raises(ValueError, match="section = 'coronal'"):
+        render_state(m, section="coronal")
+
+
+def test_the_band_elongation_measures_length_along_the_midline():
+    """morphogenesis.band_elongation on the GBE bean's mesh, by fields whose answer is known:
+    a uniform dilation u = eps X (exact in the isoparametric P2 space: the mesh is curved at the
+    space's order, nothing folds) lengthens the midline by exactly eps, a rigid motion (a finite
+    rotation about z and a translation, linear in X: exact too) not at all, to round-off. The
+    free elongation with alpha_z = a alone is a times the length-weighted mean of chi along the
+    midline, since |Fa t| = 1 + a chi (V2 . t)^2 and V2 is the midline's tangent to the frames'
+    discretization error (measured 2e-6 relative: 1e-4 allows 50x); alpha_theta alone acts across
+    the midline, (V1 . t)^2 ~ 1e-6 (measured 6e-5 % at alpha_theta = -0.5)."""
+    from ngsolve import CF, x, y, z
+
+    from workbench.mechanics import build_problem
+    from workbench.morphogenesis import VENTRAL, _probe, band_elongation
+    from workbench.pipeline import StageCache, run_scene
+    from workbench.sampling import evaluate_at
+
+    scene = load_scene(GEOMETRIES / "gbe_bean.toml", ['needs=["thickness_potential", "frames", "active_strain"]'])
+    res = run_scene(scene, cache=StageCache(), progress=False)
+    assert res.mesh.mesh.ne and not res.mesh.generation.get("regenerations")  # (isoparametric: see above)
+    problem = build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(), normal=res.frames.normal)
+    problem.set_load(0.0)
+    rest = band_elongation(problem, scene)
+    # the region is 200 µm long in z; along the curved midline a little more
+    assert 200.0 < rest["band_reference_length_um"] < 210.0
+    assert rest["band_elongation_percent"] == 0.0 and rest["band_free_elongation_percent"] == 0.0
+    eps = 0.05
+    problem.displacement.Set(eps * CF((x, y, z)))
+    assert band_elongation(problem, scene)["band_elongation_percent"] == pytest.approx(100 * eps, abs=1e-10)
+    c, s = math.cos(0.3), math.sin(0.3)
+    problem.displacement.Set(CF((c * x - s * y - x + 3.0, s * x + c * y - y - 2.0, 1.0)))
+    assert abs(band_elongation(problem, scene)["band_elongation_percent"]) < 1e-10
+    problem.displacement.Set(CF((0.0, 0.0, 0.0)))
+    a = 0.6
+    problem.active.set_amplitudes({"alpha_z": a, "alpha_theta": 0.0})
+    half = scene.active.region[1] / 2
+    points = np.array([_probe(scene.geometry, VENTRAL, float(zk))[0]
+                       for zk in scene.active.center_z + np.linspace(-half, half, 101)])
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    chi = evaluate_at(problem.mesh, problem.active.indicator, 0.5 * (points[1:] + points[:-1]))[:, 0]
+    free = band_elongation(problem, scene)["band_free_elongation_percent"]
+    assert free == pytest.approx(100 * a * (chi * lengths).sum() / lengths.sum(), rel=1e-4)
+    assert 0.8 * 100 * a < free < 100 * a  # chi is 1/2 at the ends, 1 inside
+    problem.active.set_amplitudes({"alpha_z": 0.0, "alpha_theta": -0.5})
+    assert abs(band_elongation(problem, scene)["band_free_elongation_percent"]) < 1e-3
+
+
 @pytest.mark.slow
 def test_the_default_gbe_scene_doubles_the_band():
     """geometries/gbe_bean.toml (alpha_z = 1, alpha_theta = -0.5, neo-Hookean, contact, hard yolk):
@@ -555,6 +618,13 @@ def test_the_default_gbe_scene_doubles_the_band():
     published = json.loads((GEOMETRIES.parent / "benchmarks/results/germband.json").read_text())
     (curve,) = [c for c in published["curves"] if c["curve"] == "neo_hookean"]
     assert summary["posterior_tip_shift_um"] == pytest.approx(curve["rows"][-1]["tip_shift_um"], rel=1e-5)
+    assert summary["band_elongation_percent"] == pytest.approx(curve["rows"][-1]["band_elongation_percent"], rel=1e-5)
+    # the band lengthens at every step, and by less than its cells ask for: the membrane, the yolk
+    # and the tissue around it take part of it back
+    steps = summary["steps"]
+    grown = [s["band_elongation_percent"] for s in steps]
+    assert all(b > a for a, b in zip(grown, grown[1:]))
+    assert all(0 < s["band_elongation_percent"] < s["band_free_elongation_percent"] for s in steps[1:])
     assert summary["max_volume_rel_error"] < 1e-8 and summary["min_det_F"] > 0.5
     assert summary["max_penetration_um"] <= res.morphogenesis.problem.contact_tolerance
     assert not res.morphogenesis.warnings()

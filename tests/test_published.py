@@ -415,6 +415,16 @@ def test_readme_germband_numbers_are_the_benchmarks():
     assert f"{max(r['lowest_h2_over_E'] for r in svk['rows'][1:]):.1e}" == "6.6e-03"
     assert f"{svk['rows'][-1]['lowest_h2_over_E']:.1e}" == "3.0e-03" and svk["end_alpha_z"] == pytest.approx(0.975)
     assert "alpha_z ~1.02" in svk["stopped"]
+    # the band's own elongation against what its cells ask for (README, docs/theory.md §7.4)
+    assert round(last["band_elongation_percent"], 1) == 31.3 and round(last["band_free_elongation_percent"], 1) == 86.1
+    assert round(neo["rows"][0]["band_length_um"]) == 204 and round(last["band_length_um"]) == 269
+    peak = max(svk["rows"], key=lambda r: r["band_elongation_percent"])
+    assert round(peak["band_elongation_percent"], 1) == 19.1 and peak["alpha_z"] == pytest.approx(0.85)
+    assert round(svk["rows"][-1]["band_elongation_percent"], 1) == 18.6
+    assert round(svk["rows"][-1]["band_free_elongation_percent"], 1) == 83.9
+    readme, theory = (ROOT / "README.md").read_text(), (ROOT / "docs/theory.md").read_text()
+    assert all(q in readme for q in ("lengthens 31.3 %", "from 204 to 269 µm", "86.1 %", "SVK peaks at 19.1 %"))
+    assert "18.6 % (83.9 %); at most 19.1 %, at α_z = 0.85" in theory and "31.3 % (86.1 %): 204 → 269 µm" in theory
 
 
 @pytest.mark.slow
@@ -427,6 +437,8 @@ def test_germband_benchmark_curve(label):
     assert [r["load"] for r in new["rows"]] == pytest.approx([r["load"] for r in row["rows"]], rel=1e-12)
     assert [r["tip_shift_um"] for r in new["rows"]] == pytest.approx([r["tip_shift_um"] for r in row["rows"]],
                                                                       rel=1e-5, abs=1e-6)
+    assert ([r["band_elongation_percent"] for r in new["rows"]]
+            == pytest.approx([r["band_elongation_percent"] for r in row["rows"]], rel=1e-5, abs=1e-6))
     assert new["stopped"] == row["stopped"]
 
 

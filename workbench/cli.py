@@ -65,7 +65,8 @@ def table(summary: dict) -> str:
     if "mean_drift_rel" in exact:
         rows.append(("mean drift rel. error (closed form)", f"{exact['mean_drift_rel']:.3e}"))
     for key in ("ndof_mechanics", "completed", "final_load", "newton_iterations_total", "invagination_depth_um",
-                "invagination_depth_over_h", "posterior_tip_percent_el", "yolk_pressure_Pa",
+                "invagination_depth_over_h", "posterior_tip_percent_el", "band_elongation_percent",
+                "band_free_elongation_percent", "yolk_pressure_Pa",
                 "max_volume_rel_error", "max_penetration_um", "min_det_F"):
         if key in summary:
             rows.append((key, summary[key]))
@@ -310,7 +311,8 @@ def write_morphogenesis(results, out: Path) -> list:
     for k in picks if scene.viz.png else []:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
-        render_state(m, png, z_cut=z_cut, scale=scale,
+        # the furrow is seen in the cross-section, the germ band's extension along AP in the sagittal one
+        render_state(m, png, z_cut=z_cut, scale=scale, section="transverse" if scene.active.kind == "vfi" else "sagittal",
                      title=f"{scene.name}: load {states[k].load:.3f}")  # render_state adds the cut and scale
         written.append(png)
     m.problem.restore(states[-1])

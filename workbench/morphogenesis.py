@@ -9,7 +9,8 @@ own record:
   point on the ventral midline at z = center_z, in µm and divided by h;
 - GBE: the posterior tip of the germ band, the apical ventral-midline point at the posterior edge
   of the region (z = center_z - length/2): its deformed z as % of egg length from the posterior
-  pole (0 %) to the anterior pole (100 %).
+  pole (0 %) to the anterior pole (100 %); and the band's own elongation, the change of length of
+  its apical ventral midline, beside the elongation its active strain alone asks for.
 The furrow profile (VFI) is the deformed outer and inner curves of the cross-section z = center_z
 over 90 degrees about the ventral midline.
 """
@@ -35,8 +36,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .meshing import MeshResult
     from .pipeline import Results
 
-__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "furrow_profile",
-           "LivePath", "LiveAnswer"]
+__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "band_elongation", "germ_band",
+           "furrow_profile", "LivePath", "LiveAnswer"]
 
 VENTRAL = math.pi  # the ventral midline: theta = pi (x < 0, y = 0); the slit is the dorsal half-plane
 
@@ -66,6 +67,43 @@ def posterior_tip(problem, scene) -> dict:
     return {"posterior_tip_percent_el": 100 * (z_new - z_post) / length,
             "posterior_tip_reference_percent_el": 100 * (point[2] - z_post) / length,
             "posterior_tip_shift_um": float(u[2])}
+
+
+def band_elongation(problem, scene, count: int = 101) -> dict:
+    """The germ band's own elongation along AP: the deformed length L of its apical ventral
+    midline (theta = pi, z over the region's length; evaluated just inside the outer surface, as
+    the tip) against the reference length L0, ``band_elongation_percent`` = 100 (L/L0 - 1); and
+    ``band_free_elongation_percent`` = 100 (int |Fa t| ds / L0 - 1), t the curve's unit tangent:
+    the elongation the active strain alone asks for (Fm = I), which the membrane, the yolk and the
+    tissue around the band take back in part. The curve's ends are the region's edges, where
+    chi = 1/2 (docs/theory.md §7), so the free elongation is below 100 alpha_z. ``count`` points:
+    a chord of arc ds on curvature kappa is short by (kappa ds)^2 / 24 of it, below 1e-4 on the
+    bean's ventral midline (ds ~ 2 µm, radii of curvature >= 60 µm there), nearly the same for L
+    and L0."""
+    g = scene.geometry
+    half = scene.active.region[1] / 2
+    z = scene.active.center_z + np.linspace(-half, half, count)
+    points = np.array([_probe(g, VENTRAL, float(zk))[0] for zk in z])
+    u = evaluate_at(problem.mesh, problem.displacement, points)
+    if not np.isfinite(u).all():  # pragma: no cover - the probes lie inside the shell by construction
+        raise MechanicsError(f"the germ band's midline leaves the mesh at {int((~np.isfinite(u).all(axis=1)).sum())} "
+                             "of its points")
+    chords = np.diff(points, axis=0)
+    lengths = np.linalg.norm(chords, axis=1)
+    reference = float(lengths.sum())
+    deformed = float(np.linalg.norm(np.diff(points + u, axis=0), axis=1).sum())
+    # |Fa t| at the chords' midpoints (Fa is smooth: chi is a sigmoid)
+    Fa = evaluate_at(problem.mesh, problem.active.Fa, 0.5 * (points[1:] + points[:-1])).reshape(-1, 3, 3)
+    tangents = chords / lengths[:, None]
+    free = float((np.linalg.norm(np.einsum("kij,kj->ki", Fa, tangents), axis=1) * lengths).sum())
+    return {"band_reference_length_um": reference, "band_length_um": deformed,
+            "band_elongation_percent": 100 * (deformed / reference - 1),
+            "band_free_elongation_percent": 100 * (free / reference - 1)}
+
+
+def germ_band(problem, scene) -> dict:
+    """The GBE's per-step measures: the posterior tip and the band's own elongation."""
+    return {**posterior_tip(problem, scene), **band_elongation(problem, scene)}
 
 
 def furrow_profile(problem, scene, count: int = 61, half_angle_deg: float = 45.0) -> list:
@@ -126,7 +164,8 @@ class Morphogenesis:
         if self.problem.has_contact:
             out["max_penetration_um"] = max(s["max_penetration_um"] for s in steps)
         for key in ("invagination_depth_um", "invagination_depth_over_h", "posterior_tip_percent_el",
-                    "posterior_tip_reference_percent_el", "posterior_tip_shift_um"):
+                    "posterior_tip_reference_percent_el", "posterior_tip_shift_um", "band_reference_length_um",
+                    "band_length_um", "band_elongation_percent", "band_free_elongation_percent"):
             if key in last:
                 out[key] = last[key]
         if self.error is not None:
@@ -184,7 +223,7 @@ def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_st
 
 
 def _measure(scene):
-    return invagination_depth if scene.active.kind == "vfi" else posterior_tip
+    return invagination_depth if scene.active.kind == "vfi" else germ_band
 
 
 def _stage_keys(scene) -> dict:

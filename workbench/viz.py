@@ -250,24 +250,44 @@ def write_time_series(result, folder, name: str, subdivision: int = 1) -> Path:
 
 
 def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, window_size=(1000, 800),
-                 title: str | None = None, scale: float = 1.0):
-    """The deformed shell (displacement x ``scale``) cut by the plane z = ``z_cut`` and seen along
-    -z (the furrow's cross-section), coloured by |u|. Returns the image; writes ``path`` if given."""
+                 title: str | None = None, scale: float = 1.0, section: str = "transverse"):
+    """The deformed shell (displacement x ``scale``) cut open and seen across the cut. ``section =
+    "transverse"``: by the plane z = ``z_cut``, seen along -z (the furrow's cross-section), coloured
+    by |u|; ``"sagittal"``: by the plane y = 0 through the ventral and dorsal midlines, seen along
+    -y with AP (z) across the picture, coloured by the AP displacement u_z (the germ band's
+    extension: its anterior part moves to +z, its posterior tip to -z). Returns the image; writes
+    ``path`` if given."""
+    if section not in ("transverse", "sagittal"):
+        raise ValueError(f"section = {section!r}: 'transverse' or 'sagittal'")
     pv = _pyvista()
     grid = to_pyvista(result.problem.mesh, {"u": result.problem.displacement}, subdivision)
     grid.point_data["|u|"] = np.linalg.norm(grid.point_data["u"], axis=1)
+    grid.point_data["u_z"] = np.ascontiguousarray(grid.point_data["u"][:, 2])
     warped = grid.warp_by_vector("u", factor=scale)
-    shown = warped.clip(normal=(0, 0, 1), origin=(0, 0, z_cut), invert=True)
+    if section == "transverse":
+        shown = warped.clip(normal=(0, 0, 1), origin=(0, 0, z_cut), invert=True)
+        field, cmap, cut = "|u|", "magma", f"cut z = {z_cut:g} µm"
+    else:
+        shown = warped.clip(normal=(0, 1, 0), origin=(0, 0, 0), invert=True)
+        field, cmap, cut = "u_z", "coolwarm", "cut y = 0 µm (sagittal)"
     if shown.n_points == 0:
         shown = warped
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     plotter.set_background("white")
     surface = shown.extract_surface(algorithm="dataset_surface")
-    plotter.add_mesh(surface, scalars="|u|", cmap="magma", **_bar("|u|", surface.point_data["|u|"], "µm"))
-    title = (title + ", " if title else "") + f"displacement x{scale:g}, cut z = {z_cut:g} µm"
+    values = surface.point_data[field]
+    bar = _bar(field, values, "µm")
+    if section == "sagittal":  # a diverging map centred on u_z = 0
+        largest = float(np.abs(values).max()) or 1.0
+        bar["clim"] = nice_range(np.array([-largest, largest]))
+    plotter.add_mesh(surface, scalars=field, cmap=cmap, **bar)
+    title = (title + ", " if title else "") + f"displacement x{scale:g}, {cut}"
     plotter.add_text(title, font_size=10, color="black")
     _axes(plotter)
-    plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
+    if section == "transverse":
+        plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
+    else:
+        plotter.view_vector((0.0, 1.0, 0.0), viewup=(-1, 0, 0))  # the ventral side (-x) up
     plotter.camera.zoom(0.85)  # the ventral side (up) clear of the title and the frame's edge
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
