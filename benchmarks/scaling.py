@@ -8,7 +8,10 @@ V3 stage with CG + BDDC, for each coarse space:
 - ``edges``: vertices and edges in the wirebasket, its coarse problem factorized (NGSolve's
   default, and the workbench's before);
 - ``vertices`` (the workbench's default at order 3): the vertices only, factorized;
-- ``vertices, h1amg``: the vertices only, the coarse problem by NGSolve's H1 AMG.
+- ``vertices, h1amg``: the vertices only, the coarse problem by NGSolve's H1 AMG;
+- ``schwarz``: not BDDC but ``solver.method = "cg+schwarz"``, the two-level additive Schwarz
+  preconditioner (vertex-patch blocks and an H1-AMG coarse correction on the P1 dofs), set up
+  with the assembly.
 
 Prints the table (ndof, seconds per phase, iterations, peak memory) and the fitted exponents
 (seconds ~ ndof^k over the three largest sizes of each variant), writes
@@ -31,7 +34,8 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 VARIANTS = [("edges", {"wirebasket": "edges", "coarse": "default"}),
             ("vertices", {"wirebasket": "vertices", "coarse": "default"}),
-            ("vertices, h1amg", {"wirebasket": "vertices", "coarse": "h1amg"})]
+            ("vertices, h1amg", {"wirebasket": "vertices", "coarse": "h1amg"}),
+            ("schwarz", {"method": "cg+schwarz"})]
 
 
 def scene_for(refinements: int, solver: dict):
@@ -40,7 +44,7 @@ def scene_for(refinements: int, solver: dict):
                             "geometry": {"a": 250.0, "b": 75.0, "c": 75.0, "h": 15.0},
                             "mesh": {"curvature_safety": 1.0, "min_layers": 1, "refinements": refinements,
                                      "curving": "keep", "max_elements": 1e7},
-                            "solver": dict(solver, method="cg+bddc")})
+                            "solver": {"method": "cg+bddc", **solver}})
 
 
 def one_run(refinements: int, solver: dict, queue) -> None:
@@ -119,9 +123,13 @@ def main() -> None:
     for name, fit in fits.items():
         print(f"  {name:18s} assemble+BDDC {fit['assemble_s']:.2f}, solve {fit['solve_s']:.2f}, "
               f"wall {fit['wall_s']:.2f}, memory {fit['peak_rss_mb']:.2f} (up to {fit['largest_ndof']:.3g} dofs)")
-    default = fits["vertices"]
-    met = default["largest_ndof"] >= 5e6 and default["assemble_s"] <= 1.1 and default["solve_s"] <= 1.1
-    print(f"goal ndof^1.1 or better to >= 5e6 dofs (the default, vertices): {'met' if met else 'NOT met'}")
+    met_by = [name for name, fit in fits.items()
+              if fit["largest_ndof"] >= 5e6 and fit["assemble_s"] <= 1.1 and fit["solve_s"] <= 1.1]
+    met = bool(met_by)
+    print(f"goal ndof^1.1 or better to >= 5e6 dofs: {'met by ' + ', '.join(met_by) if met else 'NOT met by any'}")
+    largest = {name: max((r for r in rows if r["variant"] == name), key=lambda r: r["ndof"]) for name, _ in VARIANTS}
+    print("at the largest size: " + ", ".join(f"{name} {r['assemble_s'] + r['solve_s']:.1f} s ({r['ndof']:.3g} dofs)"
+                                               for name, r in largest.items()))
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "scaling.json").write_text(json.dumps(
         {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": 2, "rows": rows, "exponents": fits,

@@ -67,3 +67,15 @@ def test_stages_that_do_not_distribute_are_refused_before_meshing(tmp_path):
     assert proc.returncode == 2
     assert "'frames', 'middle_surface' cannot run on 2 MPI ranks" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("method", ["direct", "cg+schwarz"])
+def test_solvers_that_do_not_distribute_are_refused_before_meshing(tmp_path, method):
+    """The sparse factorization and the two-level Schwarz preconditioner (its coarse correction
+    slices a serial vector's P1 dofs) run serially only: refused under MPI with the key and the
+    value, before meshing."""
+    _need_mpi()
+    proc = _run(SPHERE + ["--set", f"solver.method='{method}'", "--out", str(tmp_path)], ranks=2)
+    assert proc.returncode == 2
+    assert f"solver.method = '{method}' does not run distributed" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "summary.json").exists()

@@ -196,15 +196,37 @@ def _scaling_rows(cheap: bool):
 
 @pytest.mark.parametrize("row", _scaling_rows(True), ids=lambda r: f"{r['variant']} {r['ndof']}")
 def test_scaling_benchmark_row(row):
-    """The same dofs and capacitance (CG to 1e-12: 1e-9 relative); the iteration count of a BDDC
-    variant is its own signature (+-2: the threaded assembly sums in another order)."""
+    """The same dofs and capacitance (CG to 1e-12: 1e-9 relative); the iteration count of a
+    preconditioner is its own signature (+-2: the threaded assembly sums in another order)."""
     bench = benchmark("scaling")
-    res = run_scene(bench.scene_for(row["refinements"], {"wirebasket": row["wirebasket"], "coarse": row["coarse"]}),
-                    StageCache(), progress=False)
+    solver = {key: row[key] for key in ("wirebasket", "coarse", "method") if key in row}
+    res = run_scene(bench.scene_for(row["refinements"], solver), StageCache(), progress=False)
     tp = res.thickness_potential
     assert tp.ndof == row["ndof"]
     assert tp.capacitance == pytest.approx(row["capacitance"], rel=1e-9)
     assert abs(tp.iterations - row["iterations"]) <= 2
+
+
+def test_readme_scaling_numbers_are_the_benchmarks():
+    """README's scaling bullet and docs/performance.md, read back from scaling.json (one run): the
+    walls and memory at 7.2e5 and 5.6e6 dofs, the iterations per refinement and the exponents."""
+    data = published("scaling")
+    rows = {(r["variant"], r["ndof"]): r for r in data["rows"]}
+    fits = data["exponents"]
+    readme, doc = (ROOT / "README.md").read_text(), (ROOT / "docs/performance.md").read_text()
+    mid, top = 723372, 5562550
+    assert f"7.2e5 dofs in {rows['vertices', mid]['wall_s']:.1f} s" in readme
+    assert f"instead of {rows['edges', mid]['wall_s']:.1f} s" in readme
+    assert f"in {rows['vertices', top]['wall_s']:.0f} s and {rows['vertices', top]['peak_rss_mb'] / 1000:.1f} GB" in readme
+    assert f"{rows['schwarz', top]['wall_s']:.0f} s and {rows['schwarz', top]['peak_rss_mb'] / 1000:.1f} GB" in readme
+    for name, quoted in (("schwarz", "21, 33, 45, 59"), ("vertices", "30, 60, 84, 148")):
+        assert ", ".join(str(r["iterations"]) for r in data["rows"] if r["variant"] == name) == quoted
+        assert quoted in readme
+    assert f"ndof^{fits['schwarz']['assemble_s']:.2f} with Schwarz ({fits['vertices']['assemble_s']:.2f}" in readme
+    assert f"ndof^{fits['schwarz']['solve_s']:.2f} ({fits['vertices']['solve_s']:.2f})" in readme
+    both = {name: rows[name, top]["assemble_s"] + rows[name, top]["solve_s"] for name in ("schwarz", "vertices")}
+    assert f"takes {both['schwarz']:.0f} s against {both['vertices']:.0f} s for BDDC" in doc
+    assert not data["goal"]["met"]
 
 
 @pytest.mark.slow

@@ -115,22 +115,47 @@ def test_prolate_shell_against_closed_form():
 
 
 def test_iterative_solver_matches_the_direct_one_and_the_closed_form():
-    """CG + BDDC to tol 1e-12 and sparse Cholesky solve the same discrete system: their capacitances
-    agree to ~tol (the energy is quadratic in the solution error: 1e-12 relative is generous), and
-    both sit at the discretization error from the closed form (measured 2e-4 at this coarse level)."""
+    """CG + BDDC or the two-level Schwarz preconditioner to tol 1e-12 and sparse Cholesky solve the
+    same discrete system: their capacitances agree to ~tol (the energy is quadratic in the solution
+    error: 1e-12 relative is generous), and all sit at the discretization error from the closed form
+    (measured 2e-4 at this coarse level)."""
     results = {}
-    for method in ("direct", "cg+bddc"):
+    for method in ("direct", "cg+bddc", "cg+schwarz"):
         scene, res = solve(dict(SPHERE, order=3, solver={"method": method, "tol": 1e-12}))
         tp = res.thickness_potential
         assert tp.method == method
         assert tp.residual < 1e-10
         results[method] = tp
     assert 0 < results["cg+bddc"].iterations < 200
+    assert 0 < results["cg+schwarz"].iterations < 200
     assert results["direct"].iterations == 0
-    assert results["cg+bddc"].capacitance == pytest.approx(results["direct"].capacitance, rel=1e-10)
+    for method in ("cg+bddc", "cg+schwarz"):
+        assert results[method].capacitance == pytest.approx(results["direct"].capacitance, rel=1e-10)
     c_exact = scene.geometry.exact_capacitance()
     for tp in results.values():
         assert 1e-6 < abs(tp.capacitance / c_exact - 1) < 1e-3  # not the exact value: a discrete one
+
+
+def test_schwarz_solves_refined_meshes_and_leaves_pure_neumann_problems_to_bddc():
+    """The two-level Schwarz preconditioner does not use the mesh hierarchy: on the sphere refined
+    once (a two-level mesh) it gives BDDC's capacitance (both CG to 1e-12: 1e-10 relative) with
+    fewer iterations (measured 44 against 70: a one-sided check with the margin of BDDC's own
+    count); a potential without Dirichlet faces (singular coarse P1 Laplacian) is solved by BDDC
+    and says so."""
+    from workbench.potentials import solve_laplace
+    from workbench.scene import SolverSpec
+
+    data = dict(SPHERE, order=3, mesh=dict(SPHERE["mesh"], refinements=1))
+    cache = StageCache()  # one mesh for both: the mesh stage does not read the solver
+    results = {m: solve(dict(data, solver={"method": m, "tol": 1e-12}), cache)[1] for m in ("cg+bddc", "cg+schwarz")}
+    assert results["cg+schwarz"].mesh.mesh.levels == 2
+    tp = {m: r.thickness_potential for m, r in results.items()}
+    assert tp["cg+schwarz"].method == "cg+schwarz" and tp["cg+schwarz"].residual < 1e-10
+    assert tp["cg+schwarz"].capacitance == pytest.approx(tp["cg+bddc"].capacitance, rel=1e-10)
+    assert tp["cg+schwarz"].iterations < tp["cg+bddc"].iterations
+    mesh = results["cg+schwarz"].mesh.mesh
+    neumann = solve_laplace(mesh, 2, {}, SolverSpec(method="cg+schwarz"))
+    assert neumann.method == "cg+bddc" and neumann.residual == 0.0
 
 
 def test_auto_solver_switches_by_size():

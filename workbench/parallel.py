@@ -60,5 +60,6 @@ def check_scene(scene: Any) -> None:
         raise SceneError(f"needs: {', '.join(repr(s) for s in extra)} cannot run on {ranks()} MPI ranks (a "
                          f"distributed run computes {', '.join(MPI_STAGES)}); run it serially, or set "
                          "needs = [\"thickness_potential\"]")
-    if scene.solver.method == "direct":
-        raise SceneError("solver.method = 'direct' does not run distributed: use 'cg+bddc' or 'auto' under MPI")
+    if scene.solver.method in ("direct", "cg+schwarz"):
+        raise SceneError(f"solver.method = {scene.solver.method!r} does not run distributed: use 'cg+bddc' or "
+                         "'auto' under MPI")

@@ -115,6 +115,54 @@ def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
     return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
 
 
+def schwarz_preconditioner(a, fes, mesh, dirichlet: str):
+    """Two-level additive Schwarz for the condensed H1 system of ``a`` (assembled), ``solver.method =
+    "cg+schwarz"`` (docs/performance.md): block Jacobi on the vertex patches (every coupling dof of
+    the elements around a vertex, each block inverted exactly) plus a coarse correction on the P1
+    dofs, which are the first dofs of NGSolve's hierarchical H1 basis, by NGSolve's H1-AMG on the
+    P1 Laplacian with the same Dirichlet faces (``dirichlet``: their regex). Symmetric positive
+    definite, for CG. It does not use the mesh hierarchy, so a refined or adapted mesh is handled
+    like any other (NGSolve's own multigrid preconditioner with an AMG coarse level fails on a
+    refined mesh: the AMG is built for the finest level's P1 space). Not distributed (MPI)."""
+    from ngsolve import BaseMatrix, BilinearForm, H1, Preconditioner, dx, grad
+
+    low = H1(mesh, order=1, dirichlet=dirichlet)
+    u, v = low.TnT()
+    a_low = BilinearForm(grad(u) * grad(v) * dx)
+    amg = Preconditioner(a_low, "h1amg")
+    a_low.Assemble()
+    patches = a.mat.CreateBlockSmoother(fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True))
+    nv = low.ndof
+
+    class TwoLevel(BaseMatrix):
+        def __init__(self):
+            super().__init__()
+            self.r_low, self.x_low = amg.mat.CreateColVector(), amg.mat.CreateColVector()
+
+        def Height(self):
+            return a.mat.height
+
+        def Width(self):
+            return a.mat.width
+
+        def IsComplex(self):
+            return False
+
+        def CreateColVector(self):
+            return a.mat.CreateColVector()
+
+        def CreateRowVector(self):
+            return a.mat.CreateRowVector()
+
+        def Mult(self, b, x):
+            x.data = patches * b
+            self.r_low.data = b[0:nv]
+            self.x_low.data = amg.mat * self.r_low
+            x[0:nv] += self.x_low
+
+    return TwoLevel()
+
+
 # above this many edge dofs in BDDC's wirebasket, its coarse problem costs more than it saves
 WIREBASKET_EDGE_DOFS_MAX = 1_000_000
 
@@ -230,6 +278,9 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
     from .parallel import world
     # distributed (MPI), the sparse factorization does not run: CG + BDDC
     method = "cg+bddc" if world() is not None else choose_method(solver_spec, fes.ndof, order)
+    if method == "cg+schwarz" and not dirichlet:
+        # the coarse P1 Laplacian would be singular (constants): BDDC, and the solution says so
+        method = "cg+bddc"
     coarse = {} if solver_spec.coarse == "default" else {"coarsetype": solver_spec.coarse}
     pre = Preconditioner(a, "bddc", **coarse) if method == "cg+bddc" else None
     gf = GridFunction(fes)
@@ -250,6 +301,8 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
             gf.Set(boundary_values, BND)
         a.Assemble()
         f.Assemble()
+        # (set up with the assembly, as BDDC's is inside a.Assemble())
+        schwarz = schwarz_preconditioner(a, fes, mesh, "|".join(rx(k) for k in dirichlet)) if method == "cg+schwarz" else None
         timings["assemble"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -268,13 +321,14 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
             inverse = a.mat.Inverse(free, inverse="sparsecholesky")
             du.data = inverse * r
         else:
+            preconditioner = schwarz if method == "cg+schwarz" else pre.mat
             # the projection keeps a pinned dof (pure Neumann) out of the iteration
-            inverse = CGSolver(a.mat, proj @ pre.mat @ proj, tol=solver_spec.tol, maxiter=solver_spec.maxsteps)
+            inverse = CGSolver(a.mat, proj @ preconditioner @ proj, tol=solver_spec.tol, maxiter=solver_spec.maxsteps)
             du.data = inverse * r0
             iterations = inverse.iterations
             if iterations >= solver_spec.maxsteps:
                 raise SolverError(
-                    f"CG + BDDC stopped after {iterations} iterations above tol = {solver_spec.tol}",
+                    f"CG ({method}) stopped after {iterations} iterations above tol = {solver_spec.tol}",
                     history=getattr(inverse, "errors", []))
         # residual of the condensed system after the solve
         check = r.CreateVector()

@@ -9,7 +9,7 @@ A scene file looks like::
     a = 250.0
     ...
     [mesh]                # curvature_safety, maxh, min_layers, refinements
-    [solver]              # method = "auto" | "direct" | "cg+bddc", tol, maxsteps
+    [solver]              # method = "auto" | "direct" | "cg+bddc" | "cg+schwarz", tol, maxsteps
     [frames]              # kind = "robust" | "paper", degeneracy_tol
     [viz]                 # subdivision, png, compress_vtu
     [amplitudes]          # named scalars for later stages (sliders); never trigger a re-solve
@@ -76,7 +76,7 @@ class MeshSpec:
             raise SceneError(f"mesh.curving = {self.curving!r}: must be one of {', '.join(CURVING_POLICIES)}")
 
 
-SOLVER_METHODS = ("auto", "direct", "cg+bddc")
+SOLVER_METHODS = ("auto", "direct", "cg+bddc", "cg+schwarz")
 WIREBASKETS = ("auto", "vertices", "edges")
 BDDC_COARSE = ("default", "h1amg")
 
@@ -93,7 +93,13 @@ class SolverSpec:
     (measured, benchmarks/scaling.py: at order 3 and 1.6e6 dofs 20 s against 52 s and half the memory;
     at order 5, 9.5e5 dofs, edges 15 s against 19 s). ``coarse``: how that coarse problem is
     solved, NGSolve's ``default`` (a sparse factorization) or ``h1amg``. (NGSolve's
-    coarsetype="direct" is another, slow, path: 23 s against 0.85 s at 1e5 dofs, measured.)"""
+    coarsetype="direct" is another, slow, path: 23 s against 0.85 s at 1e5 dofs, measured.)
+
+    ``cg+schwarz``: CG with a two-level additive Schwarz preconditioner (vertex-patch blocks and an
+    H1-AMG coarse correction on the P1 dofs, :func:`workbench.potentials.schwarz_preconditioner`):
+    the same answer, fewer iterations, and faster than BDDC on large meshes (benchmarks/scaling.py;
+    docs/performance.md). It needs Dirichlet faces; a potential without any is solved by BDDC. It
+    does not run distributed."""
 
     method: str = "auto"
     tol: float = 1e-12
