@@ -97,9 +97,10 @@ class SolverSpec:
 
     ``cg+schwarz``: CG with a two-level additive Schwarz preconditioner (vertex-patch blocks and an
     H1-AMG coarse correction on the P1 dofs, :func:`workbench.potentials.schwarz_preconditioner`):
-    the same answer, fewer iterations, and faster than BDDC on large meshes (benchmarks/scaling.py;
-    docs/performance.md). It needs Dirichlet faces; a potential without any is solved by BDDC. It
-    does not run distributed."""
+    the same answer, fewer iterations, and at order 3 faster than BDDC on large meshes (91 s
+    against 167 s at 5.6e6 dofs; benchmarks/scaling.py). At orders 4 and 5 its vertex-patch blocks
+    make it slower (docs/performance.md). It needs Dirichlet faces; a potential without any is
+    solved by BDDC. It does not run distributed."""
 
     method: str = "auto"
     tol: float = 1e-12
