@@ -124,3 +124,17 @@ def test_two_dimensional_annulus_draws(tmp_path):
     write_vtu(grid, tmp_path / "a.vtu")
     assert render(grid, path=tmp_path / "a.png").std() > 5
     assert abs(res.slit_jump["min"] - 2 * np.pi) < 1e-5
+
+
+def test_load_path_frame_titles_read_out_the_state():
+    """A frame's title says what the state measures: the furrow's depth, or the germ band's tip
+    shift and elongation beside its cells' own; a state without a record (a stopped path) nothing."""
+    from workbench.cli import _frame_readout
+    assert _frame_readout({"invagination_depth_um": 19.276, "invagination_depth_over_h": 1.2851}) == \
+        ", depth 19.3 µm (1.29 h)"
+    assert _frame_readout({"posterior_tip_shift_um": -34.19, "band_elongation_percent": 31.33,
+                           "band_free_elongation_percent": 86.07}) == \
+        ", tip -34.2 µm, band +31.3 % (its cells: +86.1 %)"
+    assert _frame_readout({"invagination_depth_um": 0.6484, "invagination_depth_over_h": 0.0432}) == \
+        ", depth 0.648 µm (0.04 h)"
+    assert _frame_readout({}) == ""

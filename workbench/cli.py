@@ -288,6 +288,17 @@ def write_shell(results, out: Path) -> list:
 TO_SCALE_FROM = 0.25
 
 
+def _frame_readout(record: dict) -> str:
+    """What a load-path frame's title says of its state: the furrow's depth, or the germ band's tip
+    shift and elongation (render_state adds the cut and the scale)."""
+    if "invagination_depth_um" in record:
+        return f", depth {record['invagination_depth_um']:.3g} µm ({record['invagination_depth_over_h']:.2f} h)"
+    if "band_elongation_percent" in record:
+        return (f", tip {record['posterior_tip_shift_um']:+.3g} µm, band {record['band_elongation_percent']:+.1f} % "
+                f"(its cells: {record['band_free_elongation_percent']:+.1f} %)")
+    return ""
+
+
 def write_morphogenesis(results, out: Path) -> list:
     """The load path as a ParaView series (steps/<scene>.pvd), PNG frames of the cross-section
     (``viz.png``),
@@ -308,12 +319,14 @@ def write_morphogenesis(results, out: Path) -> list:
     # one is magnified 5x, and the title says so
     travel = max(abs(m.steps[-1].get(k, 0.0)) for k in ("invagination_depth_um", "posterior_tip_shift_um"))
     scale = 1.0 if travel >= TO_SCALE_FROM * scene.geometry.h else 5.0
+    # the states are the steps' (a stopped path keeps its last converged state only: no readout)
+    records = m.steps if len(m.steps) == len(states) else [{}] * len(states)
     for k in picks if scene.viz.png else []:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
         # the furrow is seen in the cross-section, the germ band's extension along AP in the sagittal one
         render_state(m, png, z_cut=z_cut, scale=scale, section="transverse" if scene.active.kind == "vfi" else "sagittal",
-                     title=f"{scene.name}: load {states[k].load:.3f}")  # render_state adds the cut and scale
+                     title=f"{scene.name}: load {states[k].load:.3f}{_frame_readout(records[k])}")
         written.append(png)
     m.problem.restore(states[-1])
     if m.profile:
