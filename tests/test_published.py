@@ -109,7 +109,9 @@ def _sweep_rows(name):
         return list(csv.DictReader(fh))
 
 
-@pytest.mark.parametrize("name", ["sphere_kh", pytest.param("torus_kh", marks=pytest.mark.slow),
+# (all three under -m slow: the default suite's time; tests/test_sweeps.py runs sweeps by default)
+@pytest.mark.parametrize("name", [pytest.param("sphere_kh", marks=pytest.mark.slow),
+                                  pytest.param("torus_kh", marks=pytest.mark.slow),
                                   pytest.param("ellipsoid_bh", marks=pytest.mark.slow)])
 def test_sweep_benchmark(name, tmp_path):
     from workbench.sweeps import load_sweep, run_point
@@ -191,7 +193,8 @@ def test_stability_row(row):
 
 
 def _scaling_rows(cheap: bool):
-    return [r for r in published("scaling")["rows"] if (r["ndof"] <= 100_000) == cheap]
+    # the default suite recomputes the 1.4e4-dof rows; the 9.7e4 (3 s each) and 7.2e5 ones run with -m slow
+    return [r for r in published("scaling")["rows"] if (r["ndof"] <= 20_000) == cheap]
 
 
 @pytest.mark.parametrize("row", _scaling_rows(True), ids=lambda r: f"{r['variant']} {r['ndof']}")
