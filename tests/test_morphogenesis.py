@@ -568,7 +568,7 @@ def test_the_band_elongation_measures_length_along_the_midline():
     from ngsolve import CF, x, y, z
 
     from workbench.mechanics import build_problem
-    from workbench.morphogenesis import VENTRAL, _probe, band_elongation
+    from workbench.morphogenesis import band_elongation, band_midline
     from workbench.pipeline import StageCache, run_scene
     from workbench.sampling import evaluate_at
 
@@ -590,9 +590,7 @@ def test_the_band_elongation_measures_length_along_the_midline():
     problem.displacement.Set(CF((0.0, 0.0, 0.0)))
     a = 0.6
     problem.active.set_amplitudes({"alpha_z": a, "alpha_theta": 0.0})
-    half = scene.active.region[1] / 2
-    points = np.array([_probe(scene.geometry, VENTRAL, float(zk))[0]
-                       for zk in scene.active.center_z + np.linspace(-half, half, 101)])
+    points = band_midline(scene)
     lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
     chi = evaluate_at(problem.mesh, problem.active.indicator, 0.5 * (points[1:] + points[:-1]))[:, 0]
     free = band_elongation(problem, scene)["band_free_elongation_percent"]

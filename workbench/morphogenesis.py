@@ -36,8 +36,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .meshing import MeshResult
     from .pipeline import Results
 
-__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "band_elongation", "germ_band",
-           "furrow_profile", "LivePath", "LiveAnswer"]
+__all__ = ["Morphogenesis", "morphogenesis", "invagination_depth", "posterior_tip", "band_midline", "band_elongation",
+           "germ_band", "furrow_profile", "LivePath", "LiveAnswer"]
 
 VENTRAL = math.pi  # the ventral midline: theta = pi (x < 0, y = 0); the slit is the dorsal half-plane
 
@@ -69,6 +69,14 @@ def posterior_tip(problem, scene) -> dict:
             "posterior_tip_shift_um": float(u[2])}
 
 
+def band_midline(scene, count: int = 101) -> np.ndarray:
+    """``count`` points (count, 3) along the germ band's apical ventral midline: theta = pi, z over
+    the region's length, just inside the outer surface (as the posterior tip)."""
+    half = scene.active.region[1] / 2
+    return np.array([_probe(scene.geometry, VENTRAL, float(z))[0]
+                     for z in scene.active.center_z + np.linspace(-half, half, count)])
+
+
 def band_elongation(problem, scene, count: int = 101) -> dict:
     """The germ band's own elongation along AP: the deformed length L of its apical ventral
     midline (theta = pi, z over the region's length; evaluated just inside the outer surface, as
@@ -80,10 +88,7 @@ def band_elongation(problem, scene, count: int = 101) -> dict:
     a chord of arc ds on curvature kappa is short by (kappa ds)^2 / 24 of it, below 1e-4 on the
     bean's ventral midline (ds ~ 2 µm, radii of curvature >= 60 µm there), nearly the same for L
     and L0."""
-    g = scene.geometry
-    half = scene.active.region[1] / 2
-    z = scene.active.center_z + np.linspace(-half, half, count)
-    points = np.array([_probe(g, VENTRAL, float(zk))[0] for zk in z])
+    points = band_midline(scene, count)
     u = evaluate_at(problem.mesh, problem.displacement, points)
     if not np.isfinite(u).all():  # pragma: no cover - the probes lie inside the shell by construction
         raise MechanicsError(f"the germ band's midline leaves the mesh at {int((~np.isfinite(u).all(axis=1)).sum())} "

@@ -266,7 +266,8 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
     t0 = time.perf_counter()
     if element_orders is not None:
         order = int(max(element_orders))
-    fes = variable_order_space(H1, mesh, order, element_orders, dirichlet="|".join(rx(k) for k in dirichlet),
+    dirichlet_faces = "|".join(rx(k) for k in dirichlet)
+    fes = variable_order_space(H1, mesh, order, element_orders, dirichlet=dirichlet_faces,
                                wb_withedges=wirebasket_with_edges(solver_spec, mesh, order))
     u, v = fes.TnT()
     # With a lifting, the forcing -a(G_h, v) lives on other spaces than the bilinear form and the
@@ -302,7 +303,7 @@ def solve_laplace(mesh: "Mesh", order: int, dirichlet: dict, solver_spec: "Solve
         a.Assemble()
         f.Assemble()
         # (set up with the assembly, as BDDC's is inside a.Assemble())
-        schwarz = schwarz_preconditioner(a, fes, mesh, "|".join(rx(k) for k in dirichlet)) if method == "cg+schwarz" else None
+        schwarz = schwarz_preconditioner(a, fes, mesh, dirichlet_faces) if method == "cg+schwarz" else None
         timings["assemble"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()

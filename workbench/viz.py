@@ -249,45 +249,50 @@ def write_time_series(result, folder, name: str, subdivision: int = 1) -> Path:
     return pvd
 
 
+# render_state's sections: the cutting plane (normal, origin; z_cut moves the transverse one), the
+# field coloured, its map (a diverging one centred on 0 for a signed field), the view and its label
+SECTIONS = {
+    "transverse": {"normal": (0, 0, 1), "field": "|u|", "cmap": "magma", "centred": False,
+                   "view": (0.35, 0.25, 1.0), "label": "cut z = {z_cut:g} µm"},
+    "sagittal": {"normal": (0, 1, 0), "field": "u_z", "cmap": "coolwarm", "centred": True,
+                 "view": (0.0, 1.0, 0.0), "label": "cut y = 0 µm (sagittal)"},
+}
+
+
 def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, window_size=(1000, 800),
                  title: str | None = None, scale: float = 1.0, section: str = "transverse"):
     """The deformed shell (displacement x ``scale``) cut open and seen across the cut. ``section =
     "transverse"``: by the plane z = ``z_cut``, seen along -z (the furrow's cross-section), coloured
     by |u|; ``"sagittal"``: by the plane y = 0 through the ventral and dorsal midlines, seen along
     -y with AP (z) across the picture, coloured by the AP displacement u_z (the germ band's
-    extension: its anterior part moves to +z, its posterior tip to -z). Returns the image; writes
-    ``path`` if given."""
-    if section not in ("transverse", "sagittal"):
-        raise ValueError(f"section = {section!r}: 'transverse' or 'sagittal'")
+    extension: its anterior part moves to +z, its posterior tip to -z). The ventral side (-x) is
+    up in both. Returns the image; writes ``path`` if given."""
+    if section not in SECTIONS:
+        raise ValueError(f"section = {section!r}: {' or '.join(repr(k) for k in SECTIONS)}")
+    spec = SECTIONS[section]
     pv = _pyvista()
     grid = to_pyvista(result.problem.mesh, {"u": result.problem.displacement}, subdivision)
     grid.point_data["|u|"] = np.linalg.norm(grid.point_data["u"], axis=1)
     grid.point_data["u_z"] = np.ascontiguousarray(grid.point_data["u"][:, 2])
     warped = grid.warp_by_vector("u", factor=scale)
-    if section == "transverse":
-        shown = warped.clip(normal=(0, 0, 1), origin=(0, 0, z_cut), invert=True)
-        field, cmap, cut = "|u|", "magma", f"cut z = {z_cut:g} µm"
-    else:
-        shown = warped.clip(normal=(0, 1, 0), origin=(0, 0, 0), invert=True)
-        field, cmap, cut = "u_z", "coolwarm", "cut y = 0 µm (sagittal)"
+    origin = (0, 0, z_cut) if section == "transverse" else (0, 0, 0)
+    shown = warped.clip(normal=spec["normal"], origin=origin, invert=True)
     if shown.n_points == 0:
         shown = warped
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     plotter.set_background("white")
     surface = shown.extract_surface(algorithm="dataset_surface")
+    field = spec["field"]
     values = surface.point_data[field]
     bar = _bar(field, values, "µm")
-    if section == "sagittal":  # a diverging map centred on u_z = 0
+    if spec["centred"]:
         largest = float(np.abs(values).max()) or 1.0
         bar["clim"] = nice_range(np.array([-largest, largest]))
-    plotter.add_mesh(surface, scalars=field, cmap=cmap, **bar)
-    title = (title + ", " if title else "") + f"displacement x{scale:g}, {cut}"
+    plotter.add_mesh(surface, scalars=field, cmap=spec["cmap"], **bar)
+    title = (title + ", " if title else "") + f"displacement x{scale:g}, " + spec["label"].format(z_cut=z_cut)
     plotter.add_text(title, font_size=10, color="black")
     _axes(plotter)
-    if section == "transverse":
-        plotter.view_vector((0.35, 0.25, 1.0), viewup=(-1, 0, 0))
-    else:
-        plotter.view_vector((0.0, 1.0, 0.0), viewup=(-1, 0, 0))  # the ventral side (-x) up
+    plotter.view_vector(spec["view"], viewup=(-1, 0, 0))
     plotter.camera.zoom(0.85)  # the ventral side (up) clear of the title and the frame's edge
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
