@@ -140,7 +140,7 @@ def test_schwarz_solves_refined_meshes_and_leaves_pure_neumann_problems_to_bddc(
     """The two-level Schwarz preconditioner does not use the mesh hierarchy: on the sphere refined
     once (a two-level mesh) it gives BDDC's capacitance (both CG to 1e-12: 1e-10 relative) with
     fewer iterations (measured 44 against 70: a one-sided check with the margin of BDDC's own
-    count); a potential without Dirichlet faces (singular coarse P1 Laplacian) is solved by BDDC
+    count), and ``auto`` takes it there above its threshold; a potential without Dirichlet faces (singular coarse P1 Laplacian) is solved by BDDC
     and says so."""
     from workbench.potentials import solve_laplace
     from workbench.scene import SolverSpec
@@ -148,6 +148,10 @@ def test_schwarz_solves_refined_meshes_and_leaves_pure_neumann_problems_to_bddc(
     data = dict(SPHERE, order=3, mesh=dict(SPHERE["mesh"], refinements=1))
     cache = StageCache()  # one mesh for both: the mesh stage does not read the solver
     results = {m: solve(dict(data, solver={"method": m, "tol": 1e-12}), cache)[1] for m in ("cg+bddc", "cg+schwarz")}
+    # auto above its threshold (0 here) takes Schwarz at order 3, the same answer
+    auto = solve(dict(data, solver={"method": "auto", "auto_threshold": 0, "tol": 1e-12}), cache)[1].thickness_potential
+    assert auto.method == "cg+schwarz"
+    assert auto.capacitance == pytest.approx(results["cg+schwarz"].thickness_potential.capacitance, rel=1e-12)
     assert results["cg+schwarz"].mesh.mesh.levels == 2
     tp = {m: r.thickness_potential for m, r in results.items()}
     assert tp["cg+schwarz"].method == "cg+schwarz" and tp["cg+schwarz"].residual < 1e-10
@@ -156,6 +160,8 @@ def test_schwarz_solves_refined_meshes_and_leaves_pure_neumann_problems_to_bddc(
     mesh = results["cg+schwarz"].mesh.mesh
     neumann = solve_laplace(mesh, 2, {}, SolverSpec(method="cg+schwarz"))
     assert neumann.method == "cg+bddc" and neumann.residual == 0.0
+    # and auto there, too: no Dirichlet faces, no Schwarz
+    assert solve_laplace(mesh, 2, {}, SolverSpec(auto_threshold=0)).method == "cg+bddc"
 
 
 def test_auto_solver_switches_by_size():
@@ -163,6 +169,9 @@ def test_auto_solver_switches_by_size():
     from workbench.scene import SolverSpec
     spec = SolverSpec(auto_threshold=1000)
     assert choose_method(spec, 999) == "direct"
-    assert choose_method(spec, 1001) == "cg+bddc"
+    # above the threshold: the two-level Schwarz at orders 2-3, BDDC from order 4 (docs/performance.md)
+    assert choose_method(spec, 1001, order=2) == "cg+schwarz"
+    assert choose_method(spec, 1001, order=3) == "cg+schwarz"
+    assert choose_method(spec, 1001, order=4) == "cg+bddc"
     assert choose_method(SolverSpec(method="direct"), 10 ** 7) == "direct"
     assert choose_method(spec, 10 ** 6, order=1) == "direct"  # P1: BDDC coarse problem = whole system

@@ -105,14 +105,24 @@ def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -
 
 def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
     """``auto``: sparse Cholesky on the condensed system below ``spec.auto_threshold`` dofs
-    (its factor fits easily and it wins there), CG + BDDC above (less memory, faster at scale).
+    (its factor fits easily and it wins there); above, CG with the two-level Schwarz preconditioner
+    at orders 2 and 3 and CG + BDDC from order 4 (docs/performance.md). (Where a potential has no
+    Dirichlet faces, :func:`solve_laplace` turns Schwarz into BDDC; distributed, it is BDDC.)
     Order 1 always goes direct: every dof is then a wirebasket dof and BDDC's coarse problem is
     the whole system (measured: 50 s to set up at 3.5e5 P1 dofs, against ~3 s direct)."""
     if spec.method != "auto":
         return spec.method
     if order == 1:
         return "direct"
-    return "direct" if ndof <= spec.auto_threshold else "cg+bddc"
+    if ndof <= spec.auto_threshold:
+        return "direct"
+    return "cg+schwarz" if order <= SCHWARZ_MAX_ORDER else "cg+bddc"
+
+
+# auto takes the two-level Schwarz up to this order and BDDC above: its vertex-patch blocks grow
+# with the order (ellipsoid, measured: 7.3 s against 8.9 s at order 2 and 5.0e5 dofs, 2.1 against
+# 2.7 at order 3 and 2.2e5; 9.1 against 6.2 at order 4, 31.7 against 14.6 at order 5)
+SCHWARZ_MAX_ORDER = 3
 
 
 def schwarz_preconditioner(a, fes, mesh, dirichlet: str):

@@ -84,7 +84,8 @@ BDDC_COARSE = ("default", "h1amg")
 @dataclass(frozen=True)
 class SolverSpec:
     """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
-    ``auto_threshold`` dofs and CG + BDDC above it. Measured crossover (benchmarks/thickness.py,
+    ``auto_threshold`` dofs; above it CG with the two-level Schwarz preconditioner at orders 2-3 and
+    CG + BDDC from order 4 (``cg+schwarz`` below). Measured crossover (benchmarks/thickness.py,
     Table 1 shell, 2 cores): one layer of elements, direct wins up to 2.2e5 dofs (2.8 s vs 3.2 s);
     two layers, BDDC wins from 1e5 dofs (1.2 s vs 1.6 s; 2.6 s vs 5.1 s and half the memory at 2.2e5).
 
@@ -97,9 +98,9 @@ class SolverSpec:
 
     ``cg+schwarz``: CG with a two-level additive Schwarz preconditioner (vertex-patch blocks and an
     H1-AMG coarse correction on the P1 dofs, :func:`workbench.potentials.schwarz_preconditioner`):
-    the same answer, fewer iterations, and at order 3 faster than BDDC on large meshes (91 s
+    the same answer, fewer iterations, and at orders 2-3 faster than BDDC on large meshes (91 s
     against 167 s at 5.6e6 dofs; benchmarks/scaling.py). At orders 4 and 5 its vertex-patch blocks
-    make it slower (docs/performance.md). It needs Dirichlet faces; a potential without any is
+    make it slower (docs/performance.md), so ``auto`` does not take it there. It needs Dirichlet faces; a potential without any is
     solved by BDDC. It does not run distributed."""
 
     method: str = "auto"
