@@ -1,6 +1,8 @@
 """What limits the germ band extension (issue #11; docs/theory.md §7.4): the posterior tip of the
-band against the active extension, one curve per material, each run until its solver stops, and
-why it stopped (classified as in benchmarks/furrow.py).
+band against the active extension, one curve per material and, for the neo-Hookean material, two
+with the tissue outside the band softer (mechanics.passive_stiffness r = 0.3 and 0.1: how much of
+the extension the surrounding tissue takes back), each run until its solver stops, and why it
+stopped (classified as in benchmarks/furrow.py).
 
 Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced form, P2, one layer,
 vitelline contact and a hard yolk: the paper's constraints) ramped to alpha_z = 1.0 (the band's
@@ -11,7 +13,7 @@ beside the elongation its active strain alone asks for (workbench.morphogenesis.
 min det F, the yolk pressure and the lowest eigenvalue of the constrained tangent
 (workbench.stability, mu h^2/E: > 0 stable).
 
-    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean (~4 min on 2 cores)
+    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean, neo_hookean_passive_0.3, _0.1 (~10 min)
     python benchmarks/germband.py --replay        # the tables from results/germband.json
 
 Prints one table per curve and a summary; writes benchmarks/results/germband.json (merged per curve).
@@ -34,7 +36,11 @@ STEPS = 10
 # halving down to 1/64 of the path, as the furrow's curves
 BASE = [f"amplitudes.alpha_z={ALPHA_Z}", f"amplitudes.alpha_theta={ALPHA_THETA}", f"mechanics.steps={STEPS}",
         "mechanics.min_step=0.015625"]
-CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.material='neo_hookean'"]}
+# and what the tissue around the band takes back: the same neo-Hookean path with the tissue outside
+# the band softer (mechanics.passive_stiffness, E(x) = E (chi + r (1 - chi)))
+CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.material='neo_hookean'"],
+          **{f"neo_hookean_passive_{r:g}": ["mechanics.material='neo_hookean'", f"mechanics.passive_stiffness={r:g}"]
+             for r in (0.3, 0.1)}}
 
 
 def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
@@ -93,10 +99,10 @@ def main() -> None:
             c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS, name="alpha_z", end=ALPHA_Z)
             print_curve(c)
         path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
-    print(f"\n{'curve':>12} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'band %':>7} {'wall s':>7}")
+    print(f"\n{'curve':>24} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'band %':>7} {'wall s':>7}")
     for c in curves.values():
         last = c["rows"][-1]
-        print(f"{c['curve']:>12} {c['stopped'][:52]:>52} {last['alpha_z']:>8.4f} {last['tip_shift_um']:>12.2f} "
+        print(f"{c['curve']:>24} {c['stopped'][:52]:>52} {last['alpha_z']:>8.4f} {last['tip_shift_um']:>12.2f} "
               f"{last['tip_shift_percent_el']:>6.2f} {last.get('band_elongation_percent', float('nan')):>7.2f} "
               f"{c['wall_s']:>7.0f}")
     print(f"wrote {path}")

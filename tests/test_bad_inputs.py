@@ -25,6 +25,9 @@ def test_bad_input_is_answered_before_meshing(args, status, text, tmp_path, mesh
 def test_the_catalogue_is_large_and_distinct():
     assert len(CASES) >= 90
     assert len({tuple(c[0]) for c in CASES}) == len(CASES)
+    # README and docs/bad_input.md count the same catalogue
+    assert f"the {len(CASES)} cases checked" in (ROOT / "README.md").read_text()
+    assert f"**{len(CASES)} of {len(CASES)} answered**" in (ROOT / "docs/bad_input.md").read_text()
 
 
 hypothesis = pytest.importorskip("hypothesis")

@@ -100,6 +100,62 @@ def test_the_closed_form_tangent_is_the_symbolic_hessian(material, monkeypatch):
     assert residual < 1e-12 and matrix < 1e-12
 
 
+def _graded_active(matrix):
+    """The patch test's constant Fa with a graded indicator chi(x) in [0, 1] across the 40 µm slab
+    (centred on x = 0),
+    for a stiffness that varies (mechanics.passive_stiffness)."""
+    import dataclasses
+
+    from ngsolve import x
+
+    from workbench.active import homogeneous, sigmoid
+    return dataclasses.replace(homogeneous(matrix), indicator=sigmoid(x / 6.0))
+
+
+def test_a_softer_passive_tissue_scales_the_energy_by_its_stiffness():
+    """E(x) = E (chi + r (1 - chi)): under a uniform dilation u = eps X (exact in P2, Fa = I at
+    load 0) W is constant, so the energy with r is the uniform one times the mean of chi + r (1 - chi)
+    over the body (the same quadrature: 1e-12); and r = 1 is the uniform material itself."""
+    from ngsolve import CF, Integrate, dx, x, y, z
+
+    from workbench.mechanics import build_problem, elastic_energy
+    from workbench.meshing import mesh_scene
+
+    active = _graded_active(FA)
+    energies = {}
+    for r in (1.0, 0.2):
+        scene = _slab_scene(passive_stiffness=r)
+        mesh = mesh_scene(scene).mesh
+        problem = build_problem(mesh, active, scene, contact=False, volume=False, rigid="all")
+        problem.displacement.Set(0.01 * CF((x, y, z)))
+        energies[r] = elastic_energy(problem)
+    volume = Integrate(CF(1.0) * dx, mesh)
+    mean = Integrate((active.indicator + 0.2 * (1 - active.indicator)) * dx, mesh) / volume
+    assert 0.3 < mean < 0.9  # chi is graded across the slab, not 0 or 1 everywhere
+    assert energies[0.2] == pytest.approx(mean * energies[1.0], rel=1e-12)
+
+
+@pytest.mark.parametrize("material", ["svk", "neo_hookean"])
+def test_the_closed_form_tangent_with_a_softer_passive_tissue(material, monkeypatch):
+    """With E(x) graded (r = 0.2 outside a region chi across the slab), the closed-form residual
+    and tangent are still NGSolve's derivatives of that energy, to round-off (1e-12; the strained
+    state of the uniform test)."""
+    from ngsolve import CF, sin, cos, x, y, z
+
+    from workbench.meshing import mesh_scene
+
+    scene = _slab_scene(material=material, passive_stiffness=0.2)
+    mesh = mesh_scene(scene).mesh
+
+    def state(problem):
+        problem.displacement.Set(CF((0.8 * sin(x / 9), 0.6 * cos(y / 7), 0.5 * sin(z / 8) * cos(x / 11))))
+        return problem.w.vec.FV().NumPy().copy()
+
+    residual, matrix = _closed_form_against_symbolic(monkeypatch, scene, mesh, _graded_active(FA), {"load": 1.0},
+                                                     state, contact=False, volume=False, rigid="all")
+    assert residual < 1e-12 and matrix < 1e-12
+
+
 def test_the_closed_form_tangent_on_the_bean_with_its_constraints(vfi_bean, monkeypatch):
     """The same on the VFI bean near its converged end state (0.1 µm away: at the state itself the
     residual is round-off): contact, the yolk multiplier and the spin pin included (their terms are
@@ -235,6 +291,8 @@ def test_full_forms_need_the_electric_coordinates():
     ("amplitudes.alpha_theta=0.1", r"amplitudes.alpha_theta.*vfi"),
     ("mechanics.steps=0", r"mechanics.steps = 0"),
     ("mechanics.yolk_bulk_modulus=-5", r"mechanics.yolk_bulk_modulus = -5"),
+    ("mechanics.passive_stiffness=0", r"mechanics.passive_stiffness = 0"),
+    ("mechanics.passive_stiffness=2", r"mechanics.passive_stiffness = 2"),
     ("amplitudes.alpha_ab=-1", r"amplitudes.alpha_ab = -1.*1 \+ alpha_ab must be > 0"),
 ])
 def test_bad_amplitudes_or_materials_fail_before_any_solve(override, match, monkeypatch):

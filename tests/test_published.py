@@ -452,6 +452,31 @@ def test_readme_germband_numbers_are_the_benchmarks():
     assert "18.6 % (83.9 %); at most 19.1 %, at α_z = 0.85" in theory and "31.3 % (86.1 %): 204 → 269 µm" in theory
 
 
+
+def test_readme_softer_passive_tissue_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.4's band with the tissue around it softer (r = 0.3, 0.1), read
+    back from germband.json: it lengthens more as r falls, every state stable, the tip at r = 0.1
+    at the posterior pole."""
+    readme, theory = (ROOT / "README.md").read_text(), (ROOT / "docs/theory.md").read_text()
+    uniform = _germband_curve("neo_hookean")["rows"][-1]["band_elongation_percent"]
+    ends = {}
+    for r, band, shift, percent, tip, lowest in ((0.3, "49.3", "50.3", "9.8", "2.4", "1.7e-03"),
+                                                (0.1, "64.9", "60.2", "11.7", "0.45", "5.7e-04")):
+        curve = _germband_curve(f"neo_hookean_passive_{r:g}")
+        assert curve["stopped"] == "completed" and curve["overrides"][-1] == f"mechanics.passive_stiffness={r:g}"
+        last = curve["rows"][-1]
+        ends[r] = last["band_elongation_percent"]
+        assert f"{last['band_elongation_percent']:.1f}" == band and f"{-last['tip_shift_um']:.1f}" == shift
+        assert f"{-last['tip_shift_percent_el']:.1f}" == percent
+        assert f"{last['tip_percent_el']:.{len(tip) - 2}f}" == tip
+        assert f"{min(row['lowest_h2_over_E'] for row in curve['rows']):.1e}" == lowest
+        assert f"{band} % (86.1 %)" in theory and f"−{shift} µm ({percent} % EL), to {tip} % EL" in theory
+        assert f"μ h²/E ≥ {float(lowest):.1e}".replace("e-0", "e-") in theory
+    assert uniform < ends[0.3] < ends[0.1] < 86.1
+    assert ("lengthens 49.3 % at r = 0.3 and\n64.9 % at r = 0.1" in readme
+            and "moves 60.2 µm and stands at 0.45 % EL" in readme)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("label", [c["curve"] for c in published("germband")["curves"]])
 def test_germband_benchmark_curve(label):

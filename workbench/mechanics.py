@@ -332,6 +332,13 @@ def _free_rigid_modes(poles) -> list[str]:
     return list(RIGID_MODES)
 
 
+def passive_stiffness(spec, active):
+    """E(x) / E: 1 in the active region, ``spec.passive_stiffness`` outside, through the indicator chi."""
+    from ngsolve import CF
+    r = spec.passive_stiffness
+    return CF(1.0) if r == 1.0 else r + (1.0 - r) * active.indicator
+
+
 def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Mapping[str, float] | None = None,
                   contact: bool | None = None, volume: bool | None = None, rigid: str | None = None,
                   normal=None) -> Problem:
@@ -396,13 +403,14 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     # factorization of the bordered solve
     form = BilinearForm(fes, symmetric=True)
     rigid_form = None
+    stiffness = passive_stiffness(spec, active)
     if spec.formulation == "mixed" or TANGENT == "symbolic":
         # Fa^-1 and det Fa are independent of u: cached at each integration point, exactly, instead
         # of being re-evaluated in every automatic-differentiation pass of the Hessian (measured on
         # the VFI bean, P2: the bulk linearization 0.45 -> 0.33 s, the matrix identical)
         cache = CacheCF if CACHE_ACTIVE_STRAIN else (lambda cf: cf)
         Fm = F * cache(Inv(Fa))
-        det_Fa = cache(Det(Fa))
+        det_Fa = cache(Det(Fa) * stiffness)
         if spec.formulation == "mixed":
             W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
         else:
@@ -416,10 +424,10 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         # the closed-form tangent dP/dF, evaluated once per integration point at the current state
         # and cached (a CacheCF is precomputed per element in the bilinear assembly, not in the
         # automatic differentiation): docs/theory.md §7.6
-        Fa_inv, det_Fa = CacheCF(Inv(Fa)), CacheCF(Det(Fa))
+        Fa_inv, det_Fa = CacheCF(Inv(Fa)), CacheCF(Det(Fa) * stiffness)
         residual = det_Fa * InnerProduct(stress_pk1(F * Fa_inv, spec.material, lam, mu), Grad(v) * Fa_inv)
         state = w.components[0] if len(spaces) > 1 else w
-        D = CacheCF(bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa), spec.material, lam, mu).Compile())
+        D = CacheCF(bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa) * stiffness, spec.material, lam, mu).Compile())
         tangent = InnerProduct(D * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
         bulk = residual * dx
         bulk.linearization = tangent * dx
@@ -539,7 +547,8 @@ def elastic_energy(problem) -> float:
     lam, mu = spec.lame
     Fa = problem.active.Fa
     Fm = (Id(3) + Grad(problem.displacement)) * Inv(Fa)
-    return Integrate((Det(Fa) * energy_density(Fm, spec.material, lam, mu)) * dx, problem.mesh)
+    return Integrate((passive_stiffness(spec, problem.active) * Det(Fa) * energy_density(Fm, spec.material, lam, mu))
+                     * dx, problem.mesh)
 
 
 # ---------------------------------------------------------------------------------------------

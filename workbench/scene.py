@@ -424,7 +424,9 @@ class MechanicsSpec:
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
     pressure); ``yolk_bulk_modulus`` K > 0 (Pa) makes the yolk compressible instead, with the
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
-    AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean). Load path:
+    AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean).
+    ``passive_stiffness``: the tissue outside the active region as a fraction of E (E(x) = E (chi +
+    r (1 - chi)), chi the region's indicator; 1: uniform, the paper's). Load path:
     ``steps`` equal increments of the amplitudes, halved on failure down to ``min_step``; Newton
     stops when |du . r| < ``newton_tol`` E |Omega|. ``resume_from``: a state file (a stopped run's
     ``last_converged.npz``; relative paths from the scene file) the path continues from instead of
@@ -441,6 +443,7 @@ class MechanicsSpec:
     volume: bool = True
     yolk_bulk_modulus: float = 0.0
     fix_rotation: str = "auto"
+    passive_stiffness: float = 1.0
     steps: int = 8
     min_step: float = 1.0 / 256
     newton_tol: float = 1e-16
@@ -467,6 +470,9 @@ class MechanicsSpec:
             raise SceneError(f"mechanics.order = {self.order!r}: must be 1..4")
         if self.formulation == "mixed" and self.order < 2:
             raise SceneError("mechanics.order = 1 with formulation = 'mixed': Taylor-Hood needs order >= 2")
+        if not (0 < self.passive_stiffness <= 1):
+            raise SceneError(f"mechanics.passive_stiffness = {self.passive_stiffness!r}: the tissue outside the "
+                             "active region as a fraction of E, must be in (0, 1] (1: uniform, the paper's)")
         for name in ("penalty", "contact_tolerance", "yolk_bulk_modulus"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
