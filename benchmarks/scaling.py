@@ -38,11 +38,11 @@ VARIANTS = [("edges", {"wirebasket": "edges", "coarse": "default"}),
             ("schwarz", {"method": "cg+schwarz"})]
 
 
-def scene_for(refinements: int, solver: dict):
+def scene_for(refinements: int, solver: dict, maxh: float = 1e10):
     from workbench import scene_from_dict
     return scene_from_dict({"kind": "ellipsoid", "order": 3, "needs": ["thickness_potential"],
                             "geometry": {"a": 250.0, "b": 75.0, "c": 75.0, "h": 15.0},
-                            "mesh": {"curvature_safety": 1.0, "min_layers": 1, "refinements": refinements,
+                            "mesh": {"curvature_safety": 1.0, "maxh": maxh, "min_layers": 1, "refinements": refinements,
                                      "curving": "keep", "max_elements": 1e7},
                             "solver": {"method": "cg+bddc", **solver}})
 

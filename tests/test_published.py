@@ -239,6 +239,56 @@ def test_scaling_benchmark_large_row(row):
     test_scaling_benchmark_row(row)
 
 
+def _condition_rows(cheap: bool):
+    # the default suite recomputes the rows below 2e4 dofs (a second each); the larger ones run with -m slow
+    return [r for r in published("schwarz_condition")["rows"] if (r["ndof"] <= 20_000) == cheap]
+
+
+@pytest.mark.parametrize("row", _condition_rows(True),
+                         ids=lambda r: f"{r['geometry']} {r['mesh']} {r['refinements']} {r['coarse']}")
+def test_schwarz_condition_benchmark_row(row):
+    """The same dofs and shapes; the condition number as benchmarked and CG's iterations (+-2).
+    Lanczos starts from a random vector: on one matrix its estimate varied by 0.5 % between runs
+    (3.97 and 3.99 on the same cube mesh, measured), and with the threaded H1-AMG by 3.7 % (11.47
+    and 11.90 on the twice-refined ellipsoid), so 6 %."""
+    bench = benchmark("schwarz_condition")
+    mesh, dirichlet = bench.case_mesh(row["geometry"], row["mesh"], row["refinements"])
+    assert bench.shape_quality(mesh) == pytest.approx((row["quality_min"], row["quality_median"]), rel=1e-9)
+    new, = bench.measure(mesh, dirichlet, (row["coarse"],))
+    assert new["ndof"] == row["ndof"]
+    assert new["kappa"] == pytest.approx(row["kappa"], rel=0.06)
+    assert abs(new["iterations"] - row["iterations"]) <= 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", [r for r in _condition_rows(False) if r["ndof"] < 1e6],
+                         ids=lambda r: f"{r['geometry']} {r['mesh']} {r['refinements']} {r['coarse']}")
+def test_schwarz_condition_benchmark_large_row(row):
+    test_schwarz_condition_benchmark_row(row)
+
+
+def test_schwarz_condition_findings():
+    """docs/performance.md's reading of schwarz_condition.json: the AMG is not what grows (the exact
+    coarse solve gives the same kappa and iterations), the condition number grows under refinement,
+    and on the cube a mesh generated at the same size keeps it."""
+    rows = published("schwarz_condition")["rows"]
+    doc = (ROOT / "docs/performance.md").read_text()
+
+    def pick(geometry, mesh, coarse):
+        return sorted((r for r in rows if (r["geometry"], r["mesh"], r["coarse"]) == (geometry, mesh, coarse)),
+                      key=lambda r: r["refinements"])
+
+    amg, exact = pick("ellipsoid", "refined", "h1amg"), pick("ellipsoid", "refined", "sparsecholesky")
+    for a, e in zip(amg, exact):
+        # (the AMG's estimate varies by 3.7 % between runs, see above)
+        assert a["kappa"] == pytest.approx(e["kappa"], rel=0.06) and abs(a["iterations"] - e["iterations"]) <= 2
+    refined, generated = pick("cube", "refined", "sparsecholesky"), pick("cube", "generated", "sparsecholesky")
+    assert all(b["kappa"] > 1.1 * a["kappa"] for a, b in zip(refined, refined[1:]))
+    assert all(b["kappa"] < 1.1 * a["kappa"] for a, b in zip(generated, generated[1:]))
+    for series in (exact, refined, generated):
+        assert ", ".join(f"{r['kappa']:.1f}" for r in series) in doc
+
+
 def test_run_vs_script_outputs(tmp_path):
     """The timed default run wrote VTU files of these sizes (raw binary: the size is the grid's), and
     the bare script computes the default scene's capacitance."""

@@ -1,0 +1,160 @@
+"""Why the two-level Schwarz iterations grow under refinement (issue #17: its solve grows like
+ndof^1.23 in benchmarks/scaling.py, where 1.1 is the goal): the condition number of the
+preconditioned V3 system, measured.
+
+Order 3, CG's Lanczos estimate of the extreme eigenvalues (NGSolve's
+``EigenValues_Preconditioner``), and CG's iterations to a relative residual of 1e-12 from a random
+right-hand side:
+
+- the Table 1 ellipsoid of benchmarks/scaling.py (curvature safety 1, one layer) refined 0-2
+  times, with the workbench's preconditioner (``schwarz_preconditioner``: vertex patches plus one
+  H1-AMG cycle on the P1 dofs) and with the same patches and the P1 problem solved exactly
+  (sparse Cholesky): if the AMG were what grows, the exact coarse solve would not;
+- the same ellipsoid generated afresh by Netgen at maxh 20, 10, 5 µm;
+- the unit cube with u = 0 on its faces, exact coarse solve, on Netgen meshes refined uniformly
+  (``ngmesh.Refine()``, as the workbench refines) and on meshes generated afresh at the same
+  sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
+  regular tetrahedron) to tell the elements' shapes from the refinement's structure.
+
+Prints the table and writes benchmarks/results/schwarz_condition.json (about 3 min on 2 cores).
+
+    python benchmarks/schwarz_condition.py [--max-refinements 2] [--cube-refinements 3]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+ORDER = 3
+TOL = 1e-12
+
+
+def shape_quality(mesh) -> tuple[float, float]:
+    """Min and median of 6 sqrt(2) |volume| / rms(edge)^3 over the (straight) tetrahedra."""
+    points = np.array([v.point for v in mesh.vertices])
+    from ngsolve import VOL
+    tets = np.array([[v.nr for v in el.vertices] for el in mesh.Elements(VOL)])
+    p = points[tets]
+    volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
+    rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
+                           for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
+    quality = 6 * np.sqrt(2) * volume / rms ** 3
+    return float(quality.min()), float(np.median(quality))
+
+
+def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
+    """kappa and CG iterations of the two-level Schwarz on ``mesh`` for each coarse solve."""
+    from ngsolve import (H1, BilinearForm, Embedding, IntRange, Projector, TaskManager, dx, grad)
+    from ngsolve.krylovspace import CGSolver
+    from ngsolve.la import EigenValues_Preconditioner
+
+    from workbench.potentials import schwarz_preconditioner
+
+    rows = []
+    with TaskManager():
+        fes = H1(mesh, order=ORDER, dirichlet=dirichlet)
+        u, v = fes.TnT()
+        a = BilinearForm(grad(u) * grad(v) * dx, condense=True).Assemble()
+        free = fes.FreeDofs(coupling=True)
+        proj = Projector(free, True)
+        rng = np.random.default_rng(0)
+        x = a.mat.CreateColVector()
+        x.FV().NumPy()[:] = rng.standard_normal(len(x))
+        rhs = a.mat.CreateColVector()
+        rhs.data = proj * (a.mat * (proj * x))
+        for coarse in coarse_solves:
+            t0 = time.perf_counter()
+            if coarse == "h1amg":
+                pre = schwarz_preconditioner(a, fes, mesh, dirichlet)
+            else:  # the same patches, the P1 problem factorized
+                low = H1(mesh, order=1, dirichlet=dirichlet)
+                ul, vl = low.TnT()
+                a_low = BilinearForm(grad(ul) * grad(vl) * dx).Assemble()
+                exact = a_low.mat.Inverse(low.FreeDofs(), inverse="sparsecholesky")
+                patches = a.mat.CreateBlockSmoother(fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True))
+                embed = Embedding(fes.ndof, IntRange(0, low.ndof))
+                pre = patches + embed @ exact @ embed.T
+            setup = time.perf_counter() - t0
+            lam = EigenValues_Preconditioner(mat=a.mat, pre=proj @ pre @ proj, tol=1e-8)
+            t0 = time.perf_counter()
+            solver = CGSolver(a.mat, proj @ pre @ proj, tol=TOL, maxiter=2000)
+            solution = a.mat.CreateColVector()
+            solution.data = solver * rhs
+            rows.append({"ndof": fes.ndof, "ne": mesh.ne, "coarse": coarse, "lambda_min": float(min(lam)),
+                         "lambda_max": float(max(lam)), "kappa": float(max(lam) / min(lam)),
+                         "iterations": solver.iterations, "setup_s": setup, "solve_s": time.perf_counter() - t0})
+    return rows
+
+
+def case_mesh(geometry: str, how: str, refinements: int):
+    """(NGSolve mesh, Dirichlet faces) of one case: the scaling ellipsoid or the unit cube,
+    ``"refined"`` ``refinements`` times or ``"generated"`` afresh at maxh / 2^refinements."""
+    from netgen.csg import unit_cube
+    from ngsolve import Mesh
+
+    if geometry == "ellipsoid":
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("scaling", Path(__file__).resolve().parent / "scaling.py")
+        scaling = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(scaling)
+        from workbench.meshing import mesh_scene
+        if how == "generated":  # one layer (min_layers 1), Netgen's own sizes through the thickness
+            scene = scaling.scene_for(0, {"method": "cg+schwarz"}, maxh=ELLIPSOID_MAXH / 2 ** refinements)
+        else:
+            scene = scaling.scene_for(refinements, {"method": "cg+schwarz"})
+        return mesh_scene(scene).mesh, "outer|inner"
+    if how == "generated":
+        return Mesh(unit_cube.GenerateMesh(maxh=0.25 / 2 ** refinements)), ".*"
+    cube = unit_cube.GenerateMesh(maxh=0.25)
+    for _ in range(refinements):
+        cube.Refine()  # Netgen's red refinement, as workbench.meshing.uniform_refine
+    return Mesh(cube), ".*"
+
+
+CASES = [("ellipsoid", "refined", ("h1amg", "sparsecholesky")), ("ellipsoid", "generated", ("sparsecholesky",)),
+         ("cube", "refined", ("sparsecholesky",)), ("cube", "generated", ("sparsecholesky",))]
+# the ellipsoid generated afresh at maxh 20, 10, 5 µm (the h = 15 µm shell; 5 µm: about three
+# tetrahedra across the thickness)
+ELLIPSOID_MAXH = 20.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--max-refinements", type=int, default=2,
+                        help="of the ellipsoid (3: 5.6e6 dofs, more than 17 GB with the Lanczos vectors)")
+    parser.add_argument("--cube-refinements", type=int, default=3)
+    args = parser.parse_args()
+    import ngsolve
+
+    ngsolve.SetNumThreads(2)
+    rows = []
+    print(f"{'case':28s} {'k':>2s} {'ndof':>8s} {'q min':>6s} {'q med':>6s} {'coarse':>14s} {'lam min':>8s} "
+          f"{'lam max':>8s} {'kappa':>6s} {'its':>4s}", flush=True)
+    for geometry, how, coarse_solves in CASES:
+        for refinements in range((args.max_refinements if geometry == "ellipsoid" else args.cube_refinements) + 1):
+            mesh, dirichlet = case_mesh(geometry, how, refinements)
+            q_min, q_median = shape_quality(mesh)
+            for row in measure(mesh, dirichlet, coarse_solves):
+                row.update(geometry=geometry, mesh=how, refinements=refinements, quality_min=q_min,
+                           quality_median=q_median)
+                rows.append(row)
+                print(f"{geometry + ', ' + how:28s} {refinements:2d} {row['ndof']:8d} {q_min:6.3f} {q_median:6.3f} "
+                      f"{row['coarse']:>14s} {row['lambda_min']:8.3f} {row['lambda_max']:8.3f} {row['kappa']:6.2f} "
+                      f"{row['iterations']:4d}", flush=True)
+            del mesh
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "schwarz_condition.json").write_text(json.dumps(
+        {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": 2, "order": ORDER, "tol": TOL,
+         "rows": rows}, indent=2))
+    print(f"wrote {RESULTS / 'schwarz_condition.json'}")
+
+
+if __name__ == "__main__":
+    main()
