@@ -51,7 +51,7 @@ def shape_quality(mesh) -> tuple[float, float]:
 
 def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
     """kappa and CG iterations of the two-level Schwarz on ``mesh`` for each coarse solve."""
-    from ngsolve import (H1, BilinearForm, Embedding, IntRange, Projector, TaskManager, dx, grad)
+    from ngsolve import H1, BilinearForm, Projector, TaskManager, dx, grad
     from ngsolve.krylovspace import CGSolver
     from ngsolve.la import EigenValues_Preconditioner
 
@@ -71,20 +71,11 @@ def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
         rhs.data = proj * (a.mat * (proj * x))
         for coarse in coarse_solves:
             t0 = time.perf_counter()
-            if coarse == "h1amg":
-                pre = schwarz_preconditioner(a, fes, mesh, dirichlet)
-            else:  # the same patches, the P1 problem factorized
-                low = H1(mesh, order=1, dirichlet=dirichlet)
-                ul, vl = low.TnT()
-                a_low = BilinearForm(grad(ul) * grad(vl) * dx).Assemble()
-                exact = a_low.mat.Inverse(low.FreeDofs(), inverse="sparsecholesky")
-                patches = a.mat.CreateBlockSmoother(fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True))
-                embed = Embedding(fes.ndof, IntRange(0, low.ndof))
-                pre = patches + embed @ exact @ embed.T
+            pre = proj @ schwarz_preconditioner(a, fes, mesh, dirichlet, coarse=coarse) @ proj
             setup = time.perf_counter() - t0
-            lam = EigenValues_Preconditioner(mat=a.mat, pre=proj @ pre @ proj, tol=1e-8)
+            lam = EigenValues_Preconditioner(mat=a.mat, pre=pre, tol=1e-8)
             t0 = time.perf_counter()
-            solver = CGSolver(a.mat, proj @ pre @ proj, tol=TOL, maxiter=2000)
+            solver = CGSolver(a.mat, pre, tol=TOL, maxiter=2000)
             solution = a.mat.CreateColVector()
             solution.data = solver * rhs
             rows.append({"ndof": fes.ndof, "ne": mesh.ne, "coarse": coarse, "lambda_min": float(min(lam)),

@@ -125,7 +125,7 @@ def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
 SCHWARZ_MAX_ORDER = 3
 
 
-def schwarz_preconditioner(a, fes, mesh, dirichlet: str):
+def schwarz_preconditioner(a, fes, mesh, dirichlet: str, coarse: str = "h1amg"):
     """Two-level additive Schwarz for the condensed H1 system of ``a`` (assembled), ``solver.method =
     "cg+schwarz"`` (docs/performance.md): block Jacobi on the vertex patches (every coupling dof of
     the elements around a vertex, each block inverted exactly) plus a coarse correction on the P1
@@ -133,21 +133,26 @@ def schwarz_preconditioner(a, fes, mesh, dirichlet: str):
     P1 Laplacian with the same Dirichlet faces (``dirichlet``: their regex). Symmetric positive
     definite, for CG. It does not use the mesh hierarchy, so a refined or adapted mesh is handled
     like any other (NGSolve's own multigrid preconditioner with an AMG coarse level fails on a
-    refined mesh: the AMG is built for the finest level's P1 space). Not distributed (MPI)."""
+    refined mesh: the AMG is built for the finest level's P1 space). Not distributed (MPI).
+    ``coarse = "sparsecholesky"`` factorizes the P1 problem instead (benchmarks/schwarz_condition.py
+    compares the two)."""
     from ngsolve import BaseMatrix, BilinearForm, H1, Preconditioner, dx, grad
 
+    if coarse not in ("h1amg", "sparsecholesky"):
+        raise ValueError(f"coarse = {coarse!r}: must be 'h1amg' or 'sparsecholesky'")
     low = H1(mesh, order=1, dirichlet=dirichlet)
     u, v = low.TnT()
     a_low = BilinearForm(grad(u) * grad(v) * dx)
-    amg = Preconditioner(a_low, "h1amg")
+    amg = Preconditioner(a_low, "h1amg") if coarse == "h1amg" else None
     a_low.Assemble()
+    coarse_inverse = amg.mat if amg is not None else a_low.mat.Inverse(low.FreeDofs(), inverse="sparsecholesky")
     patches = a.mat.CreateBlockSmoother(fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True))
     nv = low.ndof
 
     class TwoLevel(BaseMatrix):
         def __init__(self):
             super().__init__()
-            self.r_low, self.x_low = amg.mat.CreateColVector(), amg.mat.CreateColVector()
+            self.r_low, self.x_low = coarse_inverse.CreateColVector(), coarse_inverse.CreateColVector()
 
         def Height(self):
             return a.mat.height
@@ -167,7 +172,7 @@ def schwarz_preconditioner(a, fes, mesh, dirichlet: str):
         def Mult(self, b, x):
             x.data = patches * b
             self.r_low.data = b[0:nv]
-            self.x_low.data = amg.mat * self.r_low
+            self.x_low.data = coarse_inverse * self.r_low
             x[0:nv] += self.x_low
 
     return TwoLevel()

@@ -91,10 +91,10 @@ def sample_fields(mesh, fields: dict, subdivision: int = 2) -> SampledGrid:
         # all fields in one evaluation: each point's element map is computed once, not once per
         # field (0.15 s against 0.22 s for V3, n0, V1, V2 on the default mesh, measured; the same
         # values; compiling the tuple is slower)
-        values = evaluate_mapped(CF(tuple(fields.values())), mapped) if len(fields) > 1 else None
+        values = evaluate_mapped(CF(tuple(fields.values())), mapped)
         start = 0
         for name, cf in fields.items():
-            mine = evaluate_mapped(cf, mapped) if values is None else values[:, start:start + cf.dim]
+            mine = values[:, start:start + cf.dim]
             start += cf.dim
             data[name] = mine[:, 0].copy() if mine.shape[1] == 1 else np.ascontiguousarray(mine)
     return SampledGrid(points=xyz, cells=cells, point_data=data)
