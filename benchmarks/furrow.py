@@ -21,6 +21,9 @@ Groups (each a list of curves):
   yolk          contact + a compressible yolk, K = 10, 100, 1000 Pa
   apicobasal    contact + hard yolk + apico-basal elongation alpha_ab = 0.25, 0.5
   spin          contact +- yolk with the rotation about the AP axis left free
+  quadrature    the default scene's curve (K = 10 Pa) and neo-Hookean with the hard yolk, with the
+                bulk quadrature of geometries/vfi_bean.toml (mechanics.quadrature_bonus = 2: 14
+                points per tetrahedron; every other curve has NGSolve's 4, docs/theory.md §7.7)
 
     python benchmarks/furrow.py [GROUP|CURVE ...]   # all groups: ~1 h on 2 cores; a curve by its label
     python benchmarks/furrow.py --replay         # the tables from results/furrow.json
@@ -55,6 +58,10 @@ CURVES = {
     # the spin about the AP axis left free (the stage's choice before it was pinned on the bean)
     "spin": [("svk contact, spin free", ["mechanics.fix_rotation='none'"], True, False),
              ("svk contact+yolk, spin free", ["mechanics.fix_rotation='none'"], True, True)],
+    "quadrature": [("svk contact+yolk K=10 Pa, quadrature +2",
+                    ["mechanics.yolk_bulk_modulus=10.0", "mechanics.quadrature_bonus=2"], True, True),
+                   ("neo-Hookean contact+yolk, quadrature +2",
+                    ["mechanics.material='neo_hookean'", "mechanics.quadrature_bonus=2"], True, True)],
 }
 
 

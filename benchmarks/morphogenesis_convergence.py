@@ -4,10 +4,14 @@ default VFI load path (geometries/vfi_bean.toml, folded) and of the paper's hard
 scene's mesh at P2, at P3 (p-refinement; on the scene's mesh unless P3 curving folds one of its
 elements, then on the finer mesh the mesher regenerates, mesh.curving = regenerate: the table
 gives the tetrahedra), at P3 with mesh.curving = local (only the folded elements made finer) and
-one uniform refinement at P2 (h-refinement, each tetrahedron into 8).
+one uniform refinement at P2 (h-refinement, each tetrahedron into 8), and at P2 with the bulk
+quadrature two orders higher than the scene's (``p2_quadrature``: is the scene's rule converged?).
+Each row records the bulk quadrature it ran with (``mechanics.quadrature_bonus``, docs/theory.md
+§7.7); ``--ngsolve-quadrature`` runs the levels with NGSolve's own rule (bonus 0) instead of the
+scene's, as a series of its own (the label says so, and each series has its own refined row).
 The digits two levels share are the digits the closing note states.
 
-    python benchmarks/morphogenesis_convergence.py [SCENE ...] [--levels p2,p3,refined]
+    python benchmarks/morphogenesis_convergence.py [SCENE ...] [--levels p2,p3,refined] [--ngsolve-quadrature]
 
 Prints a table and writes benchmarks/results/morphogenesis_convergence.json.
 """
@@ -26,17 +30,33 @@ LEVELS = {"p2": ("P2, scene mesh", []),
           "p3": ("P3", ["order=3", "mechanics.order=3"]),
           # P3 where the folded elements are made finer only (not the whole mesh regenerated)
           "p3_local": ("P3, folds made finer locally", ["order=3", "mechanics.order=3", "mesh.curving='local'"]),
-          "refined": ("P2, refined once", ["mesh.refinements=1"])}
+          "refined": ("P2, refined once", ["mesh.refinements=1"]),
+          "p2_quadrature": ("P2, quadrature +2", [])}  # (the scene's bonus + 2: added in main)
+NGSOLVE_QUADRATURE = ", NGSolve's quadrature"
 
 
-def main(names, levels):
+def series(label: str) -> str:
+    """The quadrature series a row belongs to: '' (the scene's) or NGSOLVE_QUADRATURE."""
+    return NGSOLVE_QUADRATURE if label.endswith(NGSOLVE_QUADRATURE) else ""
+
+
+def main(names, levels, ngsolve_quadrature=False):
     from workbench.pipeline import StageCache, run_scene
     from workbench.scene import load_scene
 
     rows = []
-    print(f"{'scene':18s} {'discretization':18s} {'ndof':>7s} {'tets':>6s} {'Newton':>6s} {'wall s':>7s}  quantity")
+    print(f"{'scene':18s} {'discretization':40s} {'ndof':>7s} {'tets':>6s} {'Newton':>6s} {'wall s':>7s}  quantity")
     for name in names:
-        for label, overrides in (LEVELS[level] for level in levels):
+        for level in levels:
+            label, overrides = LEVELS[level]
+            overrides = list(overrides)
+            bonus = 0 if ngsolve_quadrature else load_scene(GEOMETRIES / f"{name}.toml").mechanics.quadrature_bonus
+            if level == "p2_quadrature":
+                bonus += 2
+            if ngsolve_quadrature or level == "p2_quadrature":
+                overrides.append(f"mechanics.quadrature_bonus={bonus}")
+            if ngsolve_quadrature:
+                label += NGSOLVE_QUADRATURE
             t0 = time.perf_counter()
             scene = load_scene(GEOMETRIES / f"{name}.toml", overrides)
             results = run_scene(scene, cache=StageCache(), progress=True)
@@ -45,9 +65,9 @@ def main(names, levels):
                    "ndof": s["ndof_mechanics"], "completed": s["completed"],
                    "newton": s["newton_iterations_total"], "qoi_name": QOI[name], "qoi": s.get(QOI[name]),
                    "max_volume_rel_error": s.get("max_volume_rel_error"), "min_det_F": s["min_det_F"],
-                   "wall_s": time.perf_counter() - t0}
+                   "quadrature_bonus": scene.mechanics.quadrature_bonus, "wall_s": time.perf_counter() - t0}
             rows.append(row)
-            print(f"{name:18s} {label:18s} {row['ndof']:7d} {row['ne']:6d} {row['newton']:6d} {row['wall_s']:7.1f}  "
+            print(f"{name:18s} {label:40s} {row['ndof']:7d} {row['ne']:6d} {row['newton']:6d} {row['wall_s']:7.1f}  "
                   f"{QOI[name]} = {row['qoi']:.5g}" + ("" if row["completed"] else "  (stopped early)"))
             sys.stdout.flush()
     out = HERE / "results" / "morphogenesis_convergence.json"
@@ -56,23 +76,28 @@ def main(names, levels):
     done = {(r["scene"], r["discretization"]) for r in rows}
     merged = [r for r in previous if (r["scene"], r["discretization"]) not in done] + rows
     order = {label: i for i, (label, _) in enumerate(LEVELS.values())}
-    merged.sort(key=lambda r: (list(QOI).index(r["scene"]), order.get(r["discretization"], 9)))
+    merged.sort(key=lambda r: (list(QOI).index(r["scene"]), series(r["discretization"]) != "",
+                               order.get(r["discretization"].removesuffix(NGSOLVE_QUADRATURE), 9)))
     for name in names:
-        base = [r for r in merged if r["scene"] == name]
-        ref = next((r["qoi"] for r in base if r["discretization"] == LEVELS["refined"][0]), None)
-        if ref is None:
-            continue
-        for r in base:
-            r["rel_diff_to_refined"] = abs(r["qoi"] / ref - 1)
-        print(f"{name:18s} relative difference to the refined mesh: "
-              + ", ".join(f"{r['discretization']} {r['rel_diff_to_refined']:.2e}" for r in base
-                          if r["discretization"] != LEVELS["refined"][0]))
+        for suffix in ("", NGSOLVE_QUADRATURE):
+            base = [r for r in merged if r["scene"] == name and series(r["discretization"]) == suffix]
+            refined = LEVELS["refined"][0] + suffix
+            ref = next((r["qoi"] for r in base if r["discretization"] == refined), None)
+            if ref is None:
+                continue
+            for r in base:
+                r["rel_diff_to_refined"] = abs(r["qoi"] / ref - 1)
+            print(f"{name:18s} relative difference to the refined mesh{suffix}: "
+                  + ", ".join(f"{r['discretization']} {r['rel_diff_to_refined']:.2e}" for r in base
+                              if r["discretization"] != refined))
     out.write_text(json.dumps(merged, indent=1))
     print(f"wrote {out}")
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
+    ngsolve_quadrature = "--ngsolve-quadrature" in args
+    args = [a for a in args if a != "--ngsolve-quadrature"]
     levels = list(LEVELS)
     if "--levels" in args:
         i = args.index("--levels")
@@ -81,4 +106,4 @@ if __name__ == "__main__":
         unknown = set(levels) - set(LEVELS)
         if unknown:
             raise SystemExit(f"unknown levels {sorted(unknown)}; known: {', '.join(LEVELS)}")
-    main(args or list(QOI), levels)
+    main(args or list(QOI), levels, ngsolve_quadrature)

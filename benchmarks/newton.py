@@ -11,8 +11,12 @@ and the yolk volume) run four ways in one process, alternating:
   integration point (docs/theory.md §7.6), the rigid-mode term assembled once; bordered (the default).
 All four refactorize K in place from one Newton iteration to the next (its ordering kept) and use
 the polynomial form of the volume flux. The default (folded) VFI path (geometries/vfi_bean.toml:
-8 steps to 60 % apical shortening, yolk K = 10 Pa) is run with the default, and with ``bordered``
-for the comparison. For each: the depth (the variants agree to round-off), Newton iterations, the
+8 steps to 60 % apical shortening, yolk K = 10 Pa, the bulk quadrature at order 4, 14 points per
+tetrahedron: mechanics.quadrature_bonus = 2) is run with the default, with ``bordered`` for the
+comparison, and with the default at NGSolve's own quadrature (``closed_form_ngsolve_quadrature``:
+order 2, 4 points, docs/theory.md §7.7) for what the accurate quadrature costs. The hard-yolk scene
+has NGSolve's quadrature already, so there that variant repeats ``closed_form``: the run-to-run
+spread of one configuration in the same run. For each: the depth (the variants agree to round-off), Newton iterations, the
 seconds per iteration in residual, linearization, factorization and solve, and the load path's
 wall time; the speed-up is against ``bordered`` on the same path.
 Prints the table, writes benchmarks/results/newton.json.
@@ -22,6 +26,7 @@ Prints the table, writes benchmarks/results/newton.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import time
@@ -36,7 +41,9 @@ VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack", "tangent": "symboli
 DEFAULT = "closed_form"
 # the default (folded) VFI path as well: the default against the symbolic tangent
 FOLDED = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
-FOLDED_VARIANTS = ("bordered", "closed_form")
+FOLDED_VARIANTS = ("bordered", "closed_form", "closed_form_ngsolve_quadrature")
+# the folded path at NGSolve's quadrature (bonus 0): the default's tangent and solver
+VARIANTS["closed_form_ngsolve_quadrature"] = dict(VARIANTS["closed_form"], quadrature_bonus=0)
 
 
 def run(variant: str, upstream) -> dict:
@@ -49,6 +56,9 @@ def run(variant: str, upstream) -> dict:
     mechanics.TANGENT = options["tangent"]
     try:
         scene, res = upstream
+        if "quadrature_bonus" in options:
+            scene = dataclasses.replace(scene, mechanics=dataclasses.replace(
+                scene.mechanics, quadrature_bonus=options["quadrature_bonus"]))
         problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
                                           normal=res.frames.normal)
         t0 = time.perf_counter()
@@ -58,7 +68,8 @@ def run(variant: str, upstream) -> dict:
         mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER, mechanics.TANGENT = True, "bordered", "closed_form"
     n = problem.timings["newton"]
     its = n["iterations"]
-    return {"variant": variant, "scene": scene.name, "ndof": problem.fes.ndof, "iterations": its,
+    return {"variant": variant, "scene": scene.name, "quadrature_bonus": scene.mechanics.quadrature_bonus,
+            "ndof": problem.fes.ndof, "iterations": its,
             "load_path_s": wall,
             "depth_um": invagination_depth(problem, scene)["invagination_depth_um"],
             "per_iteration_s": {k: n[k] / its for k in ("residual", "linearize", "factorize", "solve")},

@@ -1,4 +1,5 @@
 """Nonlinear active-strain elasticity (docs/theory.md §7): patch test, constraints, Newton, bad input."""
+import json
 import math
 from pathlib import Path
 
@@ -98,6 +99,36 @@ def test_the_closed_form_tangent_is_the_symbolic_hessian(material, monkeypatch):
     residual, matrix = _closed_form_against_symbolic(monkeypatch, scene, mesh, homogeneous(FA), {"load": 1.0},
                                                      state, contact=False, volume=False, rigid="all")
     assert residual < 1e-12 and matrix < 1e-12
+
+
+def test_the_bulk_quadrature_bonus_integrates_svk_exactly_on_straight_p2():
+    """mechanics.quadrature_bonus (docs/theory.md §7.7): on straight P2 elements with a constant Fa,
+    SVK's P : grad v and its tangent are polynomials of degree 4 in each element (F linear, E and S
+    quadratic, P cubic), so the order-4 rule of bonus 2 integrates them exactly and bonus 4 gives the
+    same residual and matrix to round-off (1e-12 relative); NGSolve's order 2 (bonus 0) does not, at
+    a state of ~5 % strain varying across the elements (measured 1.1e-4; bonus 2: 3.6e-14)."""
+    from ngsolve import CF, sin, cos, x, y, z
+
+    from workbench.active import homogeneous
+    from workbench.mechanics import build_problem
+    from workbench.meshing import mesh_scene
+
+    out = {}
+    for bonus in (0, 2, 4):
+        scene = _slab_scene(quadrature_bonus=bonus)
+        mesh = mesh_scene(scene).mesh
+        problem = build_problem(mesh, homogeneous(FA), scene, contact=False, volume=False, rigid="all")
+        problem.set_load(1.0)
+        problem.displacement.Set(CF((0.8 * sin(x / 9), 0.6 * cos(y / 7), 0.5 * sin(z / 8) * cos(x / 11))))
+        out[bonus] = _residual_and_matrix(problem)
+    (r4, K4) = out[4]
+
+    def differences(bonus):
+        r, K = out[bonus]
+        return np.abs(r - r4).max() / np.abs(r4).max(), abs(K - K4).max() / abs(K4).max()
+
+    assert max(differences(2)) < 1e-12
+    assert min(differences(0)) > 1e-5
 
 
 def _graded_active(matrix):
@@ -217,6 +248,31 @@ def vfi_bean():
 def test_vfi_bean_solves_only_the_thickness_potential(vfi_bean):
     assert set(vfi_bean.potentials) == {"thickness"}
     assert vfi_bean.basis is None
+
+
+def test_the_quadrature_check_reports_the_hard_yolk_furrow_unconverged(vfi_bean):
+    """The paper's model at NGSolve's bulk quadrature (4 points at P2): one Newton step at order +2
+    moves the depth by +23 % (measured 0.648 -> 0.796 µm; the whole path at that order gives
+    0.798, tests below), far above the 5 % the check allows, so the run says so and names the key."""
+    check = vfi_bean.summary()["quadrature_check"]
+    assert check["output"] == "invagination_depth_um" and check["quadrature_bonus"] == 2
+    assert check["value"] == pytest.approx(vfi_bean.summary()["invagination_depth_um"], rel=1e-12)
+    assert 0.15 < check["relative_change"] < 0.3
+    (warning,) = [w for w in vfi_bean.morphogenesis.warnings() if "quadrature" in w]
+    assert "mechanics.quadrature_bonus" in warning and "%" in warning
+
+
+@pytest.mark.slow
+def test_the_quadrature_check_predicts_the_finer_quadratures_path(vfi_bean):
+    """Its one Newton step against the whole path at quadrature_bonus = 2: the depth it predicts is
+    that path's to 1 % (measured 0.796 against 0.798 µm, 0.2 %), and at that order the check itself
+    is quiet (measured -0.08 %). ~2 min."""
+    from workbench.pipeline import StageCache, run_scene
+    scene = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", "mechanics.quadrature_bonus=2"])
+    finer = run_scene(scene, cache=StageCache(), progress=False).summary()
+    check = vfi_bean.summary()["quadrature_check"]
+    assert check["value"] + check["change"] == pytest.approx(finer["invagination_depth_um"], rel=0.01)
+    assert abs(finer["quadrature_check"]["relative_change"]) < 0.01
 
 
 def test_volume_is_kept_at_every_converged_step(vfi_bean):
@@ -688,18 +744,25 @@ def test_the_default_gbe_scene_doubles_the_band():
 
 @pytest.mark.slow
 def test_the_default_scene_folds_the_furrow_one_thickness_deep():
-    """geometries/vfi_bean.toml (60 % apical shortening, contact, yolk K = 10 Pa): the
-    published 1.29 h (19.3 µm; benchmarks/results/furrow.json, curve K = 10 Pa, the same path)
-    to 1 % (the same mesh and steps: only the Newton tolerance's and the thread order's rounding
-    differ), every state stable and uninverted, the yolk's volume change -p/K (~5 %). ~70 s."""
+    """geometries/vfi_bean.toml (60 % apical shortening, contact, yolk K = 10 Pa, the 14-point bulk
+    quadrature): the published 1.92 h (28.8 µm; benchmarks/results/furrow.json, curve K = 10 Pa,
+    quadrature +2, the same path) to 1 % (the same mesh and steps: only the Newton tolerance's and
+    the thread order's rounding differ), every state stable and uninverted, the yolk's volume change
+    -p/K (~7 %); its quadrature check (order +2 again) moves the depth by less than 5 % (measured
+    +0.9 % by a whole path at 24 points), so it does not warn. ~100 s."""
     from workbench.pipeline import StageCache, run_scene
     from workbench.stability import constrained_eigenvalues
     scene = load_scene(GEOMETRIES / "vfi_bean.toml")
     res = run_scene(scene, cache=StageCache(), progress=False)
     summary = res.summary()
     assert summary["completed"]
-    assert summary["invagination_depth_over_h"] == pytest.approx(1.285, rel=0.01)
+    curve = next(c for c in json.loads((ROOT / "benchmarks/results/furrow.json").read_text())["curves"]
+                 if c["curve"] == "svk contact+yolk K=10 Pa, quadrature +2")
+    assert summary["invagination_depth_over_h"] == pytest.approx(curve["rows"][-1]["depth_over_h"], rel=0.01)
     assert summary["invagination_depth_over_h"] >= 1.0
+    check = summary["quadrature_check"]
+    assert check["quadrature_bonus"] == 4 and abs(check["relative_change"]) < 0.05
+    assert not any("quadrature" in w for w in res.morphogenesis.warnings())
     assert summary["min_det_F"] > 0.4
     last = summary["steps"][-1]
     assert last["volume_rel_error"] == pytest.approx(last["yolk_pressure_Pa"] / 10.0, rel=1e-6)

@@ -216,9 +216,10 @@ def test_06_morphogenesis(execute):
     check, images = run.check, run.images
     assert images
     # the small settings: the scene (contact, yolk K = 10 Pa) to alpha_ac = -0.04 in 4 steps, the
-    # same increments as the first half of the furrow benchmark's K = 10 Pa curve on the same mesh:
-    # the same states (Newton to 1e-16 E|Omega|; 1e-4 allows for the thread order's rounding)
-    curve = _furrow_curve("svk contact+yolk K=10 Pa")
+    # same increments as the first half of the furrow benchmark's K = 10 Pa curve on the same mesh,
+    # with the scene's quadrature: the same states (Newton to 1e-16 E|Omega|; 1e-4 allows for the
+    # thread order's rounding)
+    curve = _furrow_curve("svk contact+yolk K=10 Pa, quadrature +2")
     assert check["steps"] == 4 and check["alpha_ac"] == -0.04
     assert check["depth_um"] == pytest.approx(curve[-0.04]["depth_um"], rel=1e-4)
     assert check["yolk_pressure_Pa"] == pytest.approx(curve[-0.04]["yolk_pressure_Pa"], rel=1e-4)

@@ -135,32 +135,44 @@ def test_sweep_benchmark(name, tmp_path):
 
 
 def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
-    """README's accuracy paragraph, read back from morphogenesis_convergence.json: the folded furrow
-    at P2 / P3 / one refinement (P3 within 5 % of the refined mesh, the P2 preview not), the
-    hard-yolk furrow, the P3 level on the regenerated mesh."""
+    """README's accuracy table and docs/theory.md §7.7, read back from morphogenesis_convergence.json:
+    the folded furrow at the scene's 14-point bulk quadrature converged to 5 % in the quadrature, in
+    p and in h; with NGSolve's 4 points the P2 default a third too shallow and P3 / the refined
+    mesh short of the converged depth; the hard-yolk and GBE rows (NGSolve's rule) as published."""
     rows = {(r["scene"], r["discretization"]): r for r in published("morphogenesis_convergence")}
-    folded = [rows[("vfi_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
-    assert [round(r["qoi"], 1) for r in folded] == [19.3, 26.6, 25.6]
-    assert folded[1]["rel_diff_to_refined"] < 0.05 < folded[0]["rel_diff_to_refined"]
-    assert round(folded[1]["rel_diff_to_refined"], 3) == 0.037
-    assert [r["ne"] for r in folded] == [2524, 5466, 20192] and all(r["completed"] for r in folded)
-    local = rows[("vfi_bean", "P3, folds made finer locally")]
-    assert (local["ne"], local["ndof"], round(local["qoi"], 1), local["completed"]) == (2564, 46166, 27.0, True)
-    assert round(local["rel_diff_to_refined"], 3) == 0.053 and folded[1]["ndof"] == 98558
-    assert round(local["wall_s"]) == 106 and round(folded[1]["wall_s"]) == 1364
+    q = ", NGSolve's quadrature"
+    scene = [rows[("vfi_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally",
+                                             "P2, refined once")]
+    assert [r["quadrature_bonus"] for r in scene] == [2, 4, 2, 2] and all(r["completed"] for r in scene)
+    assert [round(r["qoi"], 1) for r in scene] == [28.8, 29.1, 28.2, 28.4]
+    assert [r["ne"] for r in scene] == [2524, 2524, 2564, 20192] and scene[3]["ndof"] == 100982
+    assert round(scene[0]["rel_diff_to_refined"], 3) == 0.017 and round(scene[2]["rel_diff_to_refined"], 3) == 0.006
+    assert all(r["rel_diff_to_refined"] < 0.05 for r in scene)  # the issue's bar
+    assert abs(scene[1]["qoi"] / scene[0]["qoi"] - 1) < 0.01  # the quadrature converged (measured 0.9 %)
+    ngsolve = [rows[("vfi_bean", d + q)] for d in ("P2, scene mesh", "P3", "P3, folds made finer locally",
+                                                     "P2, refined once")]
+    assert [r["quadrature_bonus"] for r in ngsolve] == [0, 0, 0, 0]
+    assert [round(r["qoi"], 1) for r in ngsolve] == [19.3, 26.6, 27.0, 25.6]
+    assert [r["ne"] for r in ngsolve] == [2524, 5466, 2564, 20192]
+    # every NGSolve-rule level is below the converged depth; the default one by a third
+    assert all(r["qoi"] < scene[3]["qoi"] for r in ngsolve) and ngsolve[0]["qoi"] < 0.7 * scene[3]["qoi"]
     readme = (ROOT / "README.md").read_text()
-    assert ("(`mesh.curving = \"local\"`: 2 564\ntetrahedra, 46 166 dofs against 98 558) gives 27.0 µm (5.3 % above "
-            "the refined mesh) in 106 s, where\nthe regenerated mesh's P3 took 1 364 s") in readme
+    theory = (ROOT / "docs/theory.md").read_text()
+    for line in ("| P2, the scene's mesh (the default) | 14 points | 28.8 µm (1.92 h) |",
+                 "| the same, 24 points | 24 points | 29.1 µm |",
+                 "46 166 dofs) | 24 points | 28.2 µm |", "| P2 refined once (1.0e5 dofs) | 14 points | 28.4 µm |",
+                 "| P2, the scene's mesh | NGSolve's 4 | 19.3 µm |",
+                 "| P3 on the regenerated mesh (14 points) / P2 refined once (4 points) | NGSolve's | 26.6 / 25.6 µm |",
+                 "the default within 1.7 % of the refined mesh, P3 within 0.6 %"):
+        assert line in readme, line
+    for line in ("| the same | order 6, 24 points (b = 4) | 29.1 µm (+0.9 %) |", "| the same | 14 points (b = 2) | 28.4 µm |",
+                 "| the same | order 6, 24 points (b = 2) | 28.2 µm |"):
+        assert line in theory, line
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
-    assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714]
-    hard_local = rows[("vfi_bean_hard_yolk", "P3, folds made finer locally")]
-    assert round(hard_local["qoi"], 3) == 0.716 and (round(hard_local["wall_s"]), round(hard[1]["wall_s"])) == (65, 305)
-    assert "(0.716 µm at P3 with the folds made finer locally, in 65 s against 305 s)" in readme
-    gbe_local = rows[("gbe_bean", "P3, folds made finer locally")]
+    assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714] and {r["quadrature_bonus"] for r in hard} == {0}
     gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 2) for r in gbe] == [5.50, 5.48, 5.48] and gbe[0]["rel_diff_to_refined"] < 0.005
-    assert round(gbe_local["qoi"], 2) == 5.48 and (round(gbe_local["wall_s"]), round(gbe[1]["wall_s"])) == (99, 602)
-    assert "P3 with the folds made finer locally 5.48 % EL, in 99 s\nagainst 602 s" in readme
+    assert "the tip is at 5.50 / 5.48 / 5.48 % EL at P2 / P3 / one refinement" in readme.replace("\n", " ")
 
 
 @pytest.mark.slow
@@ -429,6 +441,17 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     assert [c["stopped"] for c in ab] == ["inversion", "Newton budget"]
     assert [round(c["end_shortening_percent"]) for c in ab] == [48, 40]
     assert all(-0.13 <= r["depth_um"] <= 1e-9 for c in ab for r in c["rows"])
+    # the 14-point bulk quadrature (docs/theory.md §7.7): the default scene's path folds half as deep
+    # again, every state stable; the hard yolk still holds the furrow at the surface
+    accurate = _furrow_curve("svk contact+yolk K=10 Pa, quadrature +2")
+    assert accurate["stopped"] == "completed" and accurate["overrides"][-1] == "mechanics.quadrature_bonus=2"
+    assert round(accurate["rows"][-1]["depth_um"], 1) == 28.8 and round(accurate["rows"][-1]["depth_over_h"], 2) == 1.92
+    assert round(accurate["rows"][-1]["yolk_pressure_Pa"] / 10.0, 3) == 0.067  # |dV|/V0 = p/K
+    assert min(r["lowest_h2_over_E"] for r in accurate["rows"]) > 4e-3
+    assert accurate["rows"][-1]["depth_um"] > 1.4 * soft["rows"][-1]["depth_um"]
+    neo_accurate = _furrow_curve("neo-Hookean contact+yolk, quadrature +2")
+    assert neo_accurate["stopped"] == "completed" and round(neo_accurate["rows"][-1]["depth_um"], 2) == 0.96
+    assert round(neo_accurate["max_depth_over_h"], 3) == 0.064
 
 
 def _newton_row(scene, variant):
@@ -436,25 +459,39 @@ def _newton_row(scene, variant):
 
 
 def test_readme_newton_numbers_are_the_benchmarks():
-    """README's Newton speed numbers, read back from newton.json (the timings are the benchmark's,
+    """README's Newton speed table, read back from newton.json (the timings are the benchmark's,
     measured in one run; what a test can check is that README quotes them and that every variant
     solves the same problem: the same iterations, the depth to 1e-12 relative)."""
     hard, folded = "vfi_bean_hard_yolk", "vfi_bean"
     rows = [r for r in published("newton")["rows"] if r["scene"] == hard]
-    assert {r["variant"] for r in rows} == {"umfpack", "cached", "bordered", "closed_form"}
-    assert {r["iterations"] for r in rows} == {44}
+    # (the hard yolk has NGSolve's quadrature already: its last variant repeats the default)
+    assert {r["variant"] for r in rows} == {"umfpack", "cached", "bordered", "closed_form",
+                                            "closed_form_ngsolve_quadrature"}
+    assert {r["iterations"] for r in rows} == {44} and {r["quadrature_bonus"] for r in rows} == {0}
     assert max(r["depth_um"] for r in rows) - min(r["depth_um"] for r in rows) < 1e-12 * rows[0]["depth_um"]
     fast, symbolic, whole = (_newton_row(hard, v) for v in ("closed_form", "bordered", "umfpack"))
-    assert round(fast["seconds_per_iteration"], 2) == 0.29 and round(symbolic["seconds_per_iteration"], 2) == 0.64
-    assert round(whole["seconds_per_iteration"], 2) == 1.02
-    assert [round(r["load_path_s"], 1) for r in (fast, symbolic, whole)] == [12.9, 28.2, 44.8]
-    p = fast["per_iteration_s"]
-    assert [round(p["linearize"], 2), round(p["factorize"], 2)] == [0.12, 0.11]
+    readme = (ROOT / "README.md").read_text()
+
+    def cells(row):
+        p = row["per_iteration_s"]
+        return (f"{row['iterations']} | {row['seconds_per_iteration']:.2f} ({p['linearize']:.2f}, {p['factorize']:.2f})"
+                f" | {row['load_path_s']:.1f} s |")
+    assert cells(fast) in readme and cells(_newton_row(folded, "closed_form")) in readme
+    assert cells(_newton_row(folded, "closed_form_ngsolve_quadrature")) in readme
+    assert f"| 44 | {symbolic['seconds_per_iteration']:.2f} ({symbolic['per_iteration_s']['linearize']:.2f}, " in readme
+    assert f"| 44 | {whole['seconds_per_iteration']:.2f} | {whole['load_path_s']:.1f} s |" in readme
     default = _newton_row(folded, "closed_form")
-    assert default["iterations"] == 69 and round(default["load_path_s"], 1) == 19.4
-    assert default["load_path_s"] <= published("newton")["goal_default_path_s"]
-    assert round(default["seconds_per_iteration"], 2) == 0.28
+    ngsolve = _newton_row(folded, "closed_form_ngsolve_quadrature")
+    assert default["quadrature_bonus"] == 2 and ngsolve["quadrature_bonus"] == 0
+    assert (default["iterations"], ngsolve["iterations"]) == (73, 69)
+    assert round(default["load_path_s"] / ngsolve["load_path_s"], 2) == 1.24
+    assert "The 14-point quadrature costs 1.24x per path" in readme
+    assert round(ngsolve["depth_um"], 1) == 19.3 and round(default["depth_um"], 1) == 28.8
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "bordered")["depth_um"], rel=1e-12)
+    speed_up = published("newton")["speed_up_closed_form"]
+    assert (round(speed_up[hard], 1), round(speed_up[folded], 1)) == (2.6, 3.8)
+    # the machine factor README states: the same UMFPACK and closed-form paths as the earlier table
+    assert (round(whole["load_path_s"], 1), round(fast["load_path_s"], 1)) == (134.7, 45.0)
 
 
 def test_readme_slider_numbers_are_the_benchmarks():

@@ -70,6 +70,10 @@ def table(summary: dict) -> str:
                 "max_volume_rel_error", "max_penetration_um", "min_det_F"):
         if key in summary:
             rows.append((key, summary[key]))
+    if "quadrature_check" in summary:
+        q = summary["quadrature_check"]
+        rows.append((f"quadrature check: {q['output']} at quadrature_bonus {q['quadrature_bonus']}",
+                     f"{q['change']:+.4g} ({100 * q['relative_change']:+.2f} %)"))
     if "shell" in summary:
         sh = summary["shell"]
         rows.append(("shell: geometry, thickness, ndof", f"{sh['geometry']}, {sh['thickness']:g}, {sh['ndof']}"))

@@ -26,7 +26,9 @@ terms, bilinear, as one matrix assembled once. The linear solve is bordered: a s
 Cholesky (LDL^T) factorization of the displacement (and pressure) block, refactorized in place with
 its ordering kept, and a Schur complement for the few global multipliers (yolk volume, rotation),
 UMFPACK on the whole matrix where that fails. Load stepping on the amplitudes with a predictor from
-the last two converged states and automatic halving.
+the last two converged states and automatic halving. The bulk quadrature is NGSolve's order 2p - 2
+raised by ``mechanics.quadrature_bonus`` (docs/theory.md §7.7); :func:`quadrature_step` is one
+Newton step at a finer rule, the estimate of the quadrature's error.
 ``build_problem(mesh, active, scene, targets) -> Problem``; ``solve_load_path(problem) -> LoadPath``.
 """
 from __future__ import annotations
@@ -404,6 +406,9 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     form = BilinearForm(fes, symmetric=True)
     rigid_form = None
     stiffness = passive_stiffness(spec, active)
+    # NGSolve integrates the bulk with order 2p - 2 on tetrahedra (4 points at P2): exact for a
+    # constant tangent on straight elements, not for a large-rotation one (docs/theory.md §7.7)
+    bulk_dx = dx(bonus_intorder=spec.quadrature_bonus)
     if spec.formulation == "mixed" or TANGENT == "symbolic":
         # Fa^-1 and det Fa are independent of u: cached at each integration point, exactly, instead
         # of being re-evaluated in every automatic-differentiation pass of the Hessian (measured on
@@ -415,7 +420,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             W = mixed_energy_density(Fm, parts[names["pressure"]], spec.material, lam, mu)
         else:
             W = energy_density(Fm, spec.material, lam, mu)
-        form += Variation((det_Fa * W).Compile() * dx)
+        form += Variation((det_Fa * W).Compile() * bulk_dx)
         modes = rigid_modes(u)
         for r in rotations:
             form += Variation(parts[names[r]] * modes[r] * dx)
@@ -429,8 +434,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         state = w.components[0] if len(spaces) > 1 else w
         D = CacheCF(bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa) * stiffness, spec.material, lam, mu).Compile())
         tangent = InnerProduct(D * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
-        bulk = residual * dx
-        bulk.linearization = tangent * dx
+        bulk = residual * bulk_dx
+        bulk.linearization = tangent * bulk_dx
         form += bulk
         # the rigid multipliers' terms lambda_r m_r(u) are bilinear and do not depend on the state:
         # one matrix, assembled once (not in the bulk's integrand: with the multipliers' proxies in
@@ -740,6 +745,42 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
             du.data *= 0.5
             w.vec.data += du
     return NewtonResult(False, maxit, residuals, energies, f"no convergence in {maxit} iterations")
+
+
+class _WithMechanics:
+    """``scene`` (a Scene, or a stage's view of one) with another mechanics section."""
+
+    def __init__(self, scene: Any, mechanics: "MechanicsSpec"):
+        self._scene, self.mechanics = scene, mechanics
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._scene, name)
+
+
+def quadrature_step(problem, scene: Any, extra_order: int = 2) -> "Problem":
+    """The same Lagrangian with the bulk quadrature ``extra_order`` higher (docs/theory.md §7.7), at
+    one Newton step from ``problem``'s converged state: the first-order change of that state when
+    the quadrature is refined, an estimate of the quadrature's error (its outputs, minus those of
+    ``problem``). The step is the full Newton step of the finer Lagrangian (no damping: a change
+    estimate, not a solve)."""
+    from ngsolve import Projector, TaskManager
+    spec = dataclasses.replace(problem.spec, quadrature_bonus=problem.spec.quadrature_bonus + extra_order)
+    finer = build_problem(problem.mesh, problem.active, _WithMechanics(scene, spec),
+                          targets=problem.targets, contact=problem.has_contact, volume=problem.has_volume,
+                          rigid="all" if len(problem.rotations) == len(RIGID_MODES) else None,
+                          normal=problem.normal)
+    finer.yolk_compliance.Set(problem.yolk_compliance.Get())
+    finer.w.vec.data = problem.w.vec
+    free = finer.fes.FreeDofs()
+    r, du = finer.w.vec.CreateVector(), finer.w.vec.CreateVector()
+    with TaskManager():
+        finer.residual(r)
+        r.data = Projector(free, True) * r
+        SaddleSolver(finer.linearize(), free, _multiplier_dofs(finer)).solve(r, du)
+    finer.w.vec.data -= du
+    return finer
 
 
 @dataclass

@@ -12,7 +12,9 @@ own record:
   pole (0 %) to the anterior pole (100 %); and the band's own elongation, the change of length of
   its apical ventral midline, beside the elongation its active strain alone asks for.
 The furrow profile (VFI) is the deformed outer and inner curves of the cross-section z = center_z
-over 90 degrees about the ventral midline.
+over 90 degrees about the ventral midline. A completed path checks its bulk quadrature: how far one
+Newton step at an order two higher moves the depth or the tip (:func:`check_quadrature`,
+docs/theory.md §7.7).
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import MechanicsError, SceneError
-from .mechanics import State, build_problem, check_start, load_state, solve_load_path
+from .mechanics import State, build_problem, check_start, load_state, quadrature_step, solve_load_path
 from .sampling import evaluate_at
 from .scene import ACTIVE_AMPLITUDES
 
@@ -140,6 +142,7 @@ class Morphogenesis:
     active: "ActiveStrain"
     profile: tuple = ()
     error: "MechanicsError | None" = None
+    quadrature_check: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
     @property
@@ -173,6 +176,8 @@ class Morphogenesis:
                     "band_length_um", "band_elongation_percent", "band_free_elongation_percent"):
             if key in last:
                 out[key] = last[key]
+        if self.quadrature_check:
+            out["quadrature_check"] = dict(self.quadrature_check)
         if self.error is not None:
             out["error"] = str(self.error)
         return out
@@ -189,11 +194,43 @@ class Morphogenesis:
                 out.append(f"the shell goes {deepest:.3g} µm beyond the vitelline membrane, more than the allowed "
                            f"{self.problem.contact_tolerance:.3g} µm (mechanics.contact_tolerance): raise "
                            f"mechanics.penalty (now {self.problem.penalty:.4g} Pa/µm)")
+        check = self.quadrature_check
+        if check and abs(check["relative_change"]) > QUADRATURE_WARNING:
+            out.append(f"the bulk quadrature is not converged: at order +2 (mechanics.quadrature_bonus = "
+                       f"{check['quadrature_bonus']}) one Newton step moves {check['output']} from "
+                       f"{check['value']:.4g} to {check['value'] + check['change']:.4g} "
+                       f"({100 * check['relative_change']:+.1f} %); raise mechanics.quadrature_bonus "
+                       "(docs/theory.md §7.7)")
         return out
 
 
 # min det F below this is reported: a tenfold local volume loss is far outside the tissue's range
 DET_F_WARNING = 0.1
+# a quadrature check that moves the output by more than this is reported: issue #11's bar for a
+# converged discretization (5 %)
+QUADRATURE_WARNING = 0.05
+# outputs below this fraction of h are compared to it instead (µm: a nanometre-sized output's
+# relative change means nothing)
+QUADRATURE_FLOOR = 1e-3
+# the output the quadrature check follows, per kind of active strain
+QUADRATURE_OUTPUT = {"vfi": "invagination_depth_um", "gbe": "posterior_tip_shift_um"}
+
+
+def check_quadrature(problem, scene, extra_order: int = 2) -> dict:
+    """How far the scene's output moves when the bulk quadrature is ``extra_order`` higher, to
+    first order (one Newton step, :func:`~workbench.mechanics.quadrature_step`; docs/theory.md
+    §7.7): the output's name, its value, the change, the change relative to the value (or to
+    1e-3 h where the value is smaller), the finer quadrature_bonus and the seconds it took."""
+    t0 = time.perf_counter()
+    name = QUADRATURE_OUTPUT[scene.active.kind]
+    value = _measure(scene)(problem, scene)[name]
+    finer = quadrature_step(problem, scene, extra_order)
+    change = _measure(scene)(finer, scene)[name] - value
+    # relative to the output, or to 1e-3 h where the output is smaller (a path that barely moves
+    # the tissue: no warning for a change of a few nanometres)
+    scale = max(abs(value), QUADRATURE_FLOOR * scene.geometry.h)
+    return {"output": name, "value": value, "change": change, "relative_change": change / scale,
+            "quadrature_bonus": finer.spec.quadrature_bonus, "seconds": time.perf_counter() - t0}
 
 
 def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_strain: "ActiveStrain",
@@ -223,8 +260,12 @@ def morphogenesis(scene: Any, *, mesh: "MeshResult", frames: "Frames", active_st
         problem.restore(exc.last_converged)
     timings["load_path"] = time.perf_counter() - t0 - timings["mechanics_build"]
     profile = tuple(furrow_profile(problem, scene)) if scene.active.kind == "vfi" else ()
+    # at the end state of a completed path only (a stopped one is not an equilibrium of the targets)
+    check = check_quadrature(problem, scene) if error is None else {}
+    if check:
+        timings["quadrature_check"] = check["seconds"]
     return Morphogenesis(path=path, problem=problem, active=active_strain, profile=profile, error=error,
-                         timings=timings)
+                         quadrature_check=check, timings=timings)
 
 
 def _measure(scene):

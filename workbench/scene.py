@@ -426,7 +426,10 @@ class MechanicsSpec:
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
     AP axis (auto: on shells of revolution and on mirror-symmetric ones, the bean).
     ``passive_stiffness``: the tissue outside the active region as a fraction of E (E(x) = E (chi +
-    r (1 - chi)), chi the region's indicator; 1: uniform, the paper's). Load path:
+    r (1 - chi)), chi the region's indicator; 1: uniform, the paper's). ``quadrature_bonus``: the
+    bulk integrals' quadrature order above NGSolve's 2p - 2 on tetrahedra (NGSolve's
+    ``bonus_intorder``; 0: its rule, 4 points per tetrahedron at P2, exact for linear elasticity on
+    straight elements only; docs/theory.md §7.7). Load path:
     ``steps`` equal increments of the amplitudes, halved on failure down to ``min_step``; Newton
     stops when |du . r| < ``newton_tol`` E |Omega|. ``resume_from``: a state file (a stopped run's
     ``last_converged.npz``; relative paths from the scene file) the path continues from instead of
@@ -444,6 +447,7 @@ class MechanicsSpec:
     yolk_bulk_modulus: float = 0.0
     fix_rotation: str = "auto"
     passive_stiffness: float = 1.0
+    quadrature_bonus: int = 0
     steps: int = 8
     min_step: float = 1.0 / 256
     newton_tol: float = 1e-16
@@ -473,6 +477,9 @@ class MechanicsSpec:
         if not (0 < self.passive_stiffness <= 1):
             raise SceneError(f"mechanics.passive_stiffness = {self.passive_stiffness!r}: the tissue outside the "
                              "active region as a fraction of E, must be in (0, 1] (1: uniform, the paper's)")
+        if isinstance(self.quadrature_bonus, bool) or not isinstance(self.quadrature_bonus, int) or not 0 <= self.quadrature_bonus <= 8:
+            raise SceneError(f"mechanics.quadrature_bonus = {self.quadrature_bonus!r}: the extra quadrature order of "
+                             "the bulk integrals must be an integer 0..8 (0: NGSolve's 2p - 2)")
         for name in ("penalty", "contact_tolerance", "yolk_bulk_modulus"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
