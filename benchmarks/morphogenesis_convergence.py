@@ -47,10 +47,11 @@ def main(names, levels, ngsolve_quadrature=False):
     rows = []
     print(f"{'scene':18s} {'discretization':40s} {'ndof':>7s} {'tets':>6s} {'Newton':>6s} {'wall s':>7s}  quantity")
     for name in names:
+        scene_bonus = 0 if ngsolve_quadrature else load_scene(GEOMETRIES / f"{name}.toml").mechanics.quadrature_bonus
         for level in levels:
             label, overrides = LEVELS[level]
             overrides = list(overrides)
-            bonus = 0 if ngsolve_quadrature else load_scene(GEOMETRIES / f"{name}.toml").mechanics.quadrature_bonus
+            bonus = scene_bonus
             if level == "p2_quadrature":
                 bonus += 2
             if ngsolve_quadrature or level == "p2_quadrature":

@@ -212,8 +212,10 @@ QUADRATURE_WARNING = 0.05
 # outputs below this fraction of h are compared to it instead (µm: a nanometre-sized output's
 # relative change means nothing)
 QUADRATURE_FLOOR = 1e-3
-# the output the quadrature check follows, per kind of active strain
-QUADRATURE_OUTPUT = {"vfi": "invagination_depth_um", "gbe": "posterior_tip_shift_um"}
+# the output the quadrature check follows, per kind of active strain: its measure and its key (the
+# tip alone, not the band's elongation along its whole midline that germ_band adds)
+QUADRATURE_OUTPUT = {"vfi": (invagination_depth, "invagination_depth_um"),
+                     "gbe": (posterior_tip, "posterior_tip_shift_um")}
 
 
 def check_quadrature(problem, scene, extra_order: int = 2) -> dict:
@@ -222,10 +224,10 @@ def check_quadrature(problem, scene, extra_order: int = 2) -> dict:
     §7.7): the output's name, its value, the change, the change relative to the value (or to
     1e-3 h where the value is smaller), the finer quadrature_bonus and the seconds it took."""
     t0 = time.perf_counter()
-    name = QUADRATURE_OUTPUT[scene.active.kind]
-    value = _measure(scene)(problem, scene)[name]
+    measure, name = QUADRATURE_OUTPUT[scene.active.kind]
+    value = measure(problem, scene)[name]
     finer = quadrature_step(problem, scene, extra_order)
-    change = _measure(scene)(finer, scene)[name] - value
+    change = measure(finer, scene)[name] - value
     # relative to the output, or to 1e-3 h where the output is smaller (a path that barely moves
     # the tissue: no warning for a change of a few nanometres)
     scale = max(abs(value), QUADRATURE_FLOOR * scene.geometry.h)
