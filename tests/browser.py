@@ -174,16 +174,21 @@ def wait_for_change(page, selector: str, before: str, timeout_s: float = 60) -> 
 
 
 def move_and_time(page, frame, description: str, value: str, readout: str = ".wb-readout",
-                  timeout_s: float = 120) -> tuple[float, float | None]:
+                  timeout_s: float = 120, picture_after_s: float = 60) -> tuple[float, float | None]:
     """Set a slider and return (seconds until the readout changes, seconds until the 3D view's
-    pixels in ``frame`` change, or None if they did not within 15 s of the readout)."""
+    pixels in ``frame`` change, or None if they did not within ``picture_after_s`` of the readout).
+
+    The picture lags the readout by the transfer of the new grid and vtk.js's software rendering in
+    the page: 0.4-4.5 s on the machine of notebook_latency.json (the thinner shell of notebook 01
+    has the most cells), over 15 s once on CI while two test workers shared its two cores. The wait
+    only decides "did it move"; the latency it took is what the benchmark reports."""
     before_text = text_of(page, readout)
     frame.scroll_into_view_if_needed()
     before_picture = frame.screenshot()
     t0 = time.perf_counter()
     set_slider(page, description, value)
     readout_s = wait_for_change(page, readout, before_text, timeout_s)
-    while time.perf_counter() - t0 < readout_s + 15:
+    while time.perf_counter() - t0 < readout_s + picture_after_s:
         if frame.screenshot() != before_picture:
             return readout_s, time.perf_counter() - t0
         time.sleep(0.05)

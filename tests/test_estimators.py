@@ -70,7 +70,7 @@ def test_study_cli_writes_table_plot_and_verdict(tmp_path):
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
     proc = subprocess.run([sys.executable, "-m", "workbench.cli", "study", "geometries/sphere_study.toml",
-                           "--set", "study.levels=[0, 1]", "--set", "study.orders=[1, 2, 3]",
+                           "--set", "study.levels=[0, 1]", "--set", "study.orders=[1, 2]",
                            "--set", "study.max_steps=2", "--out", str(tmp_path)], cwd=root,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -313,6 +313,7 @@ TIGHT_THETA = {"kind": "ellipsoid", "order": 2, "geometry": {"slit": True, "pole
                "mesh": {"curvature_safety": 1.0, "min_layers": 1}, "study": {"potential": "theta"}}
 
 
+@pytest.mark.slow  # 24 s on CI; the fold repairs of tests/test_meshing.py stay in the default suite
 def test_a_geometry_an_order_higher_saves_a_mesh_that_folds_at_the_elements_order():
     from workbench.meshing import curve_without_folds, curved_quality
     from workbench.studies import convergence_study

@@ -53,7 +53,9 @@ def test_folded_elements_are_found_and_regenerated_away():
 
 @pytest.mark.parametrize("kind, data, target", [
     ("sphere", SPHERE75, 1e-11),
-    ("ellipsoid", {"kind": "ellipsoid", "mesh": {"min_layers": 1}}, 1e-11),  # the library's curvature safety 2
+    # the ellipsoid (the library's curvature safety 2): 41 s on CI, under -m slow; the sphere and the
+    # bean keep the rate in the default suite
+    pytest.param("ellipsoid", {"kind": "ellipsoid", "mesh": {"min_layers": 1}}, 1e-11, marks=pytest.mark.slow),
     ("bean", {"kind": "bean", "mesh": {"min_layers": 1}}, None),
 ])
 def test_refined_curved_volume_falls_at_the_curving_rate(kind, data, target):

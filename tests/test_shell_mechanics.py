@@ -42,6 +42,8 @@ def test_scordelis_lo_scene_matches_the_published_deflection():
     assert res.outputs["shell_mechanics"].displacement(np.array([[0.0, 0.0]]))[0, 1] > 0
 
 
+@pytest.mark.slow  # 22 s on CI (its p = 6 reference); the default suite keeps the roof scene's published
+# deflection and the plate's closed-form rates at p = 2, 3, 4
 def test_scordelis_lo_converges_with_the_order():
     reference = deflection(roof(elements=[8, 8], order=6))
     errors = [abs(deflection(roof(elements=[4, 4], order=p)) / reference - 1) for p in (2, 3, 4)]
@@ -50,6 +52,7 @@ def test_scordelis_lo_converges_with_the_order():
     assert errors[1] < errors[0] / 5 and errors[2] < errors[1] / 5, errors
 
 
+@pytest.mark.slow  # 42 s on CI (two runs of the patch scene): a check of a constant, not of a path
 def test_drilling_spring_does_not_move_the_shell(monkeypatch):
     import workbench.shell_mechanics as sm
     patch = load_scene("geometries/shell_weight.toml", overrides=['needs=["shell_mechanics"]', 'shell.geometry="exact"'])
@@ -244,6 +247,7 @@ def test_plate_converges_to_the_closed_form_at_the_expected_rate(order):
     assert fine < {2: 1.5e-3, 3: 5e-5, 4: 2e-6}[order]
 
 
+@pytest.mark.slow  # 27 s on CI (two 3D solids); notebook 07 and the scene's shell-vs-solid bound stay
 def test_plate_shell_approaches_the_3d_solid_as_it_thins():
     """The hard simply supported plate (t/L = 0.1, 0.05) against the 3D solid of the same body:
     the Reissner-Mindlin model error of the deflection falls like (t/L)^2 in the interior. Measured
