@@ -494,6 +494,50 @@ def test_readme_newton_numbers_are_the_benchmarks():
     assert (round(whole["load_path_s"], 1), round(fast["load_path_s"], 1)) == (134.7, 45.0)
 
 
+def test_newton_damping_finding():
+    """docs/performance.md's first-step table, read back from newton_damping.json: with and without
+    the damping each scene reaches the same equilibrium (Newton to 1e-16 E|Omega| both ways: 1e-12
+    relative), only the first two steps differ, the damped paths are newton.json's default ones, and
+    the reading quoted (which rule wins where, the plateau, the rises, the hard yolk's slow tail)."""
+    rows = published("newton_damping")["rows"]
+    doc = " ".join((ROOT / "docs" / "performance.md").read_text().split())  # (its lines joined)
+    by = {(r["scene"], r["variant"]): r for r in rows}
+    scenes = ("vfi_bean", "vfi_bean_hard_yolk", "gbe_bean")
+    for scene in scenes:
+        damped, undamped = by[(scene, "damped")], by[(scene, "undamped")]
+        assert undamped["value"] == pytest.approx(damped["value"], rel=1e-12)
+        assert damped["iterations_per_step"][2:] == undamped["iterations_per_step"][2:]
+        for r, label in ((damped, "halvings (the default)"), (undamped, "none")):
+            its = r["iterations_per_step"]
+            assert (f"| `{scene}.toml` | {label} | {r['iterations']} | {its[0]} | {' '.join(map(str, its[1:]))} "
+                    f"| {r['load_path_s']:.1f} |") in doc, (scene, label)
+    for scene in scenes[:2]:
+        assert by[(scene, "damped")]["iterations"] == _newton_row(scene, "closed_form")["iterations"]
+    gain = [by[(s, "undamped")]["iterations"] - by[(s, "damped")]["iterations"] for s in scenes]
+    assert gain == [-6, 6, -5] and "6 and 5 iterations fewer, 6 more" in doc
+
+    def first_step(scene, variant):
+        return by[(scene, variant)]["residuals_first_steps"][0]
+
+    plateau = [r for r in first_step("vfi_bean", "damped") if 1.0e3 <= r < 1.5e3]
+    assert f"between 1.0e3 and 1.5e3 for {len(plateau)} iterations" in doc
+
+    def rise(residuals):  # the largest growth of the residual over an earlier iterate's
+        return max(b / a for i, a in enumerate(residuals) for b in residuals[i + 1:])
+    assert (f"to {int(rise(first_step('gbe_bean', 'undamped')))}x its value on the GBE, "
+            f"{round(rise(first_step('vfi_bean', 'undamped')), -1):.0f}x on the furrow and "
+            f"{round(rise(first_step('vfi_bean_hard_yolk', 'undamped')), -1):.0f}x on the hard yolk") in doc
+    tail = first_step("vfi_bean_hard_yolk", "undamped")[-9:-2]  # (the last two: the quadratic end)
+    assert f"({', '.join(f'{r:.2g}' for r in tail)} in its first step)" in doc
+    share = by[("vfi_bean", "damped")]["iterations_per_step"][0] / by[("vfi_bean", "damped")]["iterations"]
+    assert f"{round(100 * share)} % of the folded furrow's" in doc
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    folded = by[("vfi_bean", "damped")]
+    assert (f"{folded['iterations_per_step'][0]} of the folded path's {folded['iterations']}" in readme
+            and f"Without the damping it takes {by[('vfi_bean', 'undamped')]['iterations_per_step'][0]}, "
+                f"but the hard-yolk path then needs {gain[1]} more" in readme)
+
+
 def test_readme_slider_numbers_are_the_benchmarks():
     """README's notebook-06 slider numbers, read back from notebook_latency.json: three half-step
     moves, one warm increment of 5-7 Newton iterations each, readouts within the issue's 5 s."""
