@@ -6,11 +6,12 @@ stiffness ramp, docs/theory.md §7). There Newton's update changes the contact s
 surface at once, the damping on the residual norm (mechanics.MAX_DAMPING halvings while |r| grows)
 accepts many short steps, and the first step takes two to three times the iterations of the others.
 
-Runs each morphogenesis scene's load path twice in one process, alternating: with the damping (the
-default) and without it (the full Newton update always, ``MAX_DAMPING = 0``), and reports the Newton
-iterations of every step, the output (VFI depth, GBE tip shift: the equilibria must agree) and the
-load path's wall time, and the residual norms of the first two steps. The undamped form is a measurement, not an option of the stage: the path's
-own cut-back (halving the load increment) is then its only globalization.
+Runs each morphogenesis scene's load path twice in one process, one after the other: with the
+damping (the default) and without it (the full Newton update always, ``MAX_DAMPING = 0``), and
+reports the Newton iterations of every step, the output the quadrature check follows (VFI depth, GBE
+tip shift: the equilibria must agree), the load path's wall time and the residual norms of the first
+two steps. The undamped form is a measurement, not an option of the stage: the path's own cut-back
+(halving the load increment) is then its only globalization.
 Prints the table, writes benchmarks/results/newton_damping.json.
 
     python benchmarks/newton_damping.py
@@ -30,9 +31,10 @@ VARIANTS = {"damped": None, "undamped": 0}  # None: the module's own MAX_DAMPING
 
 def run(scene, upstream, damping) -> dict:
     from workbench import mechanics
-    from workbench.morphogenesis import invagination_depth, posterior_tip
+    from workbench.morphogenesis import QUADRATURE_OUTPUT
     default = mechanics.MAX_DAMPING
-    mechanics.MAX_DAMPING = default if damping is None else damping
+    used = default if damping is None else damping
+    mechanics.MAX_DAMPING = used
     try:
         problem = mechanics.build_problem(upstream.mesh.mesh, upstream.active, scene,
                                           targets=scene.active_targets(), normal=upstream.frames.normal)
@@ -41,13 +43,10 @@ def run(scene, upstream, damping) -> dict:
         wall = time.perf_counter() - t0
     finally:
         mechanics.MAX_DAMPING = default
-    if scene.active.kind == "vfi":
-        output = ("invagination_depth_um", invagination_depth(problem, scene)["invagination_depth_um"])
-    else:
-        output = ("posterior_tip_shift_um", posterior_tip(problem, scene)["posterior_tip_shift_um"])
+    measure, name = QUADRATURE_OUTPUT[scene.active.kind]
     its = [s["newton_iterations"] for s in path.steps[1:]]
-    return {"scene": scene.name, "max_damping": mechanics.MAX_DAMPING if damping is None else damping,
-            "iterations": sum(its), "iterations_per_step": its, "output": output[0], "value": output[1],
+    return {"scene": scene.name, "max_damping": used,
+            "iterations": sum(its), "iterations_per_step": its, "output": name, "value": measure(problem, scene)[name],
             "load_path_s": wall, "steps": len(its),
             # the residual norm at each iteration of the first two steps: where the two differ
             "residuals_first_steps": [s["residuals"] for s in path.steps[1:3]]}
