@@ -340,7 +340,11 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     assert f"takes the ratio to {rows['workbench run, viz.subdivision=1']['wall_ratio']:.2f}" in readme
     assert f"`--png` adds {rows['workbench run --png']['median_wall_s'] - run['median_wall_s']:.1f} s" in readme
     stages = data["workbench_stage_median_s"]
-    assert f"the middle surface ({stages['middle_surface']:.2f} s, from 0.44)" in readme
+    assert f"the middle surface ({stages['middle_surface']:.2f} s on this\n  machine), the files ({stages['output']:.2f} s)" in readme
+    direct = rows["workbench run, solver.method=direct"]
+    assert (f"with the sparse\n  Cholesky the run took {direct['median_wall_s']:.2f} s and {direct['peak_rss_mib']:.0f} MiB "
+            f"(ratio {direct['wall_ratio']:.2f};") in readme
+    assert f"medians of {data['repeats']} alternating runs" in readme
     for name, row in rows.items():
         assert (f"| {name} | {row['median_wall_s']:.2f} | {row['min_wall_s']:.2f} | {row['peak_rss_mib']:.0f} | "
                 f"{row['wall_ratio']:.2f} | {row['memory_ratio']:.2f} |") in performance
@@ -724,3 +728,56 @@ def test_readme_error_vs_time_verdicts_are_the_benchmark():
             "the time") in text
     adaptive = [report[n]["dof_ratio_over_h"]["adaptive"]["ratio"] for n in report]
     assert f"it needs {min(adaptive):.2f}-{max(adaptive):.2f}x the dofs of uniform h" in text
+
+
+def _solver_choice_row_text(r):
+    return (f"| {r['scene']} | {r['order']} | {r['refinements']} | {r['ndof']:,} | {r['layers']:.0f} | "
+            f"{r['direct_s']:.2f} | {r['iterative_s']:.2f} ({r['iterative']}) | {r['direct_over_iterative']:.2f} | "
+            f"{r['auto_picks']} |").replace(",", " ")
+
+
+def test_solver_choice_threshold():
+    """benchmarks/results/solver_choice.json against the code's default: the benchmark ran with
+    today's ``solver.auto_threshold``, and on every case ``auto``'s pick costs at most 25 % (this
+    machine's run-to-run noise is 10-20 %; the two methods of a case alternate in one process) or
+    0.1 s (the price of a wrong pick below the threshold) over the faster method; docs/performance.md's
+    table is that file's."""
+    from workbench.potentials import choose_method
+    from workbench.scene import SolverSpec
+
+    data = published("solver_choice")
+    assert data["auto_threshold"] == SolverSpec().auto_threshold
+    doc = (ROOT / "docs" / "performance.md").read_text()
+    for r in data["rows"]:
+        pick = choose_method(SolverSpec(), r["ndof"], r["order"])
+        assert pick == r["auto_picks"]
+        cost = r["direct_s"] if pick == "direct" else r["iterative_s"]
+        assert cost <= 1.25 * min(r["direct_s"], r["iterative_s"]) + 0.1, r
+        # the same discrete problem both ways: CG to 1e-12 relative residual
+        assert r["capacitance_iterative"] == pytest.approx(r["capacitance_direct"], rel=1e-10)
+        assert _solver_choice_row_text(r) in doc, r
+    rows = data["rows"]
+    two = [r["direct_over_iterative"] for r in rows if round(r["layers"]) == 2 and r["ndof"] >= 6e4]
+    (four,) = [r for r in rows if round(r["layers"]) == 4]
+    small = max(abs(r["direct_s"] - r["iterative_s"]) for r in rows if r["ndof"] <= SolverSpec().auto_threshold)
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"on two layers CG is {min(two):.1f}-{max(two):.1f}x faster from 7e4 dofs, on four "
+            f"{four['direct_over_iterative']:.1f}x at {four['ndof']:.1e} dofs; below 5e4 dofs either choice is "
+            f"within {small:.2f} s").replace("e+05", "e5") in readme
+
+
+@pytest.mark.parametrize("case", [0, 6], ids=["ellipsoid p2", "bean p2"])
+def test_solver_choice_cheap_rows(case):
+    """The cheap rows of solver_choice.json recomputed (direct): the same ndof, layers and capacitance."""
+    from workbench.meshing import mesh_scene
+    from workbench.potentials import thickness_potential
+
+    module = benchmark("solver_choice")
+    label, data, order, refinements = module.CASES[case]
+    row = published("solver_choice")["rows"][case]
+    assert (row["scene"], row["order"], row["refinements"]) == (label, order, refinements)
+    scene = module.scene_for(data, order, refinements, "direct")
+    mesh = mesh_scene(scene)
+    solution = thickness_potential(scene, mesh=mesh)
+    assert solution.ndof == row["ndof"] and mesh.layers["median"] == pytest.approx(row["layers"], rel=1e-9)
+    assert solution.capacitance == pytest.approx(row["capacitance_direct"], rel=1e-9)

@@ -104,8 +104,9 @@ def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -
 
 
 def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
-    """``auto``: sparse Cholesky on the condensed system below ``spec.auto_threshold`` dofs
-    (its factor fits easily and it wins there); above, CG with the two-level Schwarz preconditioner
+    """``auto``: sparse Cholesky on the condensed system up to ``spec.auto_threshold`` dofs
+    (5e4 by default: it wins there or loses by less than 0.1 s; benchmarks/solver_choice.py);
+    above, CG with the two-level Schwarz preconditioner
     at orders 2 and 3 and CG + BDDC from order 4 (docs/performance.md). (Where a potential has no
     Dirichlet faces, :func:`solve_laplace` turns Schwarz into BDDC; distributed, it is BDDC.)
     Order 1 always goes direct: every dof is then a wirebasket dof and BDDC's coarse problem is

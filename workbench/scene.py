@@ -85,9 +85,12 @@ BDDC_COARSE = ("default", "h1amg")
 class SolverSpec:
     """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
     ``auto_threshold`` dofs; above it CG with the two-level Schwarz preconditioner at orders 2-3 and
-    CG + BDDC from order 4 (``cg+schwarz`` below). Measured crossover (benchmarks/thickness.py,
-    Table 1 shell, 2 cores): one layer of elements, direct wins up to 2.2e5 dofs (2.8 s vs 3.2 s);
-    two layers, BDDC wins from 1e5 dofs (1.2 s vs 1.6 s; 2.6 s vs 5.1 s and half the memory at 2.2e5).
+    CG + BDDC from order 4 (``cg+schwarz`` below). Measured crossover (benchmarks/solver_choice.py,
+    2 cores, assembly + solve): the factorization's fill grows with the layers through the
+    thickness, so one layer ties at 7e4 dofs (Table 1 shell, order 4: 0.74 s against 0.75 s) and
+    loses from 1.3e5 (2.1 s against 1.8 s); two layers lose from 7e4 (1.2 s against 1.0 s), 2.2e5
+    dofs take 6.6 s against 3.2 s, the thick sphere's 1.5e5 dofs on four layers 12.0 s against 2.3 s.
+    Below 5e4 dofs direct wins or loses by less than 0.1 s.
 
     ``wirebasket``: BDDC's coarse space, the ``vertices`` only or the ``edges`` too; ``auto`` takes
     vertices at order <= 3 or where the edge wirebasket would pass 1e6 dofs, edges otherwise
@@ -106,7 +109,7 @@ class SolverSpec:
     method: str = "auto"
     tol: float = 1e-12
     maxsteps: int = 2000
-    auto_threshold: int = 200_000
+    auto_threshold: int = 50_000
     wirebasket: str = "auto"
     coarse: str = "default"
 
