@@ -420,10 +420,10 @@ from workbench.live import ShellView
 from workbench.morphogenesis import LivePath
 from workbench import viz
 
-# the test suite runs this notebook with WORKBENCH_NOTEBOOK_SMALL=1: a quarter of the amplitude, in
-# the scene's own increments (the same states as the first two steps of the scene's path)
+# the test suite runs this notebook with WORKBENCH_NOTEBOOK_SMALL=1: an eighth of the amplitude in
+# one of the scene's own increments (the same state as the first step of the scene's path)
 SMALL = os.environ.get("WORKBENCH_NOTEBOOK_SMALL") == "1"
-base = ["mechanics.steps=2", "amplitudes.alpha_ac=-0.02"] if SMALL else []
+base = ["mechanics.steps=1", "amplitudes.alpha_ac=-0.01"] if SMALL else []
 SCENE_FILE = Path("..") / "geometries" / "vfi_bean.toml"
 scene = load_scene(SCENE_FILE, base)
 

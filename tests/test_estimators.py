@@ -64,6 +64,9 @@ def test_adaptive_loop_keeps_geometry_curved_and_efficiency_bounded():
 
 
 def test_study_cli_writes_table_plot_and_verdict(tmp_path):
+    """The CLI's study: every strategy's rows in study.csv, the plot and the verdict. With the
+    equilibrated estimator's fast variant (12 s against 31 s with the default one, measured on one
+    thread; the default estimator's efficiency is the tests' below)."""
     import csv
     import subprocess
     import sys
@@ -71,7 +74,8 @@ def test_study_cli_writes_table_plot_and_verdict(tmp_path):
     root = Path(__file__).resolve().parents[1]
     proc = subprocess.run([sys.executable, "-m", "workbench.cli", "study", "geometries/sphere_study.toml",
                            "--set", "study.levels=[0, 1]", "--set", "study.orders=[1, 2]",
-                           "--set", "study.max_steps=2", "--out", str(tmp_path)], cwd=root,
+                           "--set", "study.max_steps=2", "--set", "study.estimator='equilibrated_fast'",
+                           "--out", str(tmp_path)], cwd=root,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "fastest" in proc.stdout
@@ -161,7 +165,8 @@ def test_study_records_the_mid_surface_drift_per_step():
     radius R; the closed form is drift/h = h / (4 R) = 0.125 here (mid radius 2 Ri Re / (Ri + Re))."""
     from workbench.studies import convergence_study
 
-    scene = scene_from_dict(dict(SPHERE, order=2, study={"kind": "h", "levels": [0, 1],
+    # (the fast variant of the equilibrated estimator: the drift, not the estimate, is measured here)
+    scene = scene_from_dict(dict(SPHERE, order=2, study={"kind": "h", "levels": [0, 1], "estimator": "equilibrated_fast",
                                                            "quantities": ["midsurface_drift"]}))
     rows = convergence_study(scene, ("h",), progress=lambda *_: None)
     for r in rows:

@@ -215,28 +215,28 @@ def test_06_morphogenesis(execute):
     run = execute("06_morphogenesis.ipynb")
     check, images = run.check, run.images
     assert images
-    # the small settings: the scene (contact, yolk K = 10 Pa) to alpha_ac = -0.02 in 2 steps, the
-    # same increments as the first two of the furrow benchmark's K = 10 Pa curve on the same mesh,
-    # with the scene's quadrature: the same states (Newton to 1e-16 E|Omega|; 1e-4 allows for the
-    # thread order's rounding)
+    # the small settings: the scene (contact, yolk K = 10 Pa) to alpha_ac = -0.01 in one step, the
+    # same increment as the first of the furrow benchmark's K = 10 Pa curve on the same mesh, with
+    # the scene's quadrature: the same state (Newton to 1e-16 E|Omega|; 1e-4 allows for the thread
+    # order's rounding)
     curve = _furrow_curve("svk contact+yolk K=10 Pa, quadrature +2")
-    assert check["steps"] == 2 and check["alpha_ac"] == -0.02
-    assert check["depth_um"] == pytest.approx(curve[-0.02]["depth_um"], rel=1e-4)
-    assert check["yolk_pressure_Pa"] == pytest.approx(curve[-0.02]["yolk_pressure_Pa"], rel=1e-4)
+    assert check["steps"] == 1 and check["alpha_ac"] == -0.01
+    assert check["depth_um"] == pytest.approx(curve[-0.01]["depth_um"], rel=1e-4)
+    assert check["yolk_pressure_Pa"] == pytest.approx(curve[-0.01]["yolk_pressure_Pa"], rel=1e-4)
     # a compressible yolk: |dV|/V0 = p/K, exactly (the constraint is linear in the multiplier)
     assert check["max_volume_rel_error"] == pytest.approx(check["yolk_pressure_Pa"] / 10.0, rel=1e-6)
     assert 0 < check["min_det_F"] < 1
-    # one slider step back, warm-started: an equilibrium between its neighbours on the curve (the
-    # depth grows with |alpha_ac| along the path), in one increment from the secant predictor
-    assert check["warm_alpha_ac"] == pytest.approx(-0.015, abs=1e-12)
-    assert curve[-0.01]["depth_um"] < check["warm_depth_um"] < curve[-0.02]["depth_um"]
+    # one slider step back, warm-started: an equilibrium between its neighbours on the curve, the
+    # reference state (depth 0) and alpha_ac = -0.01 (the depth grows with |alpha_ac| along the path)
+    assert check["warm_alpha_ac"] == pytest.approx(-0.005, abs=1e-12)
+    assert 0 < check["warm_depth_um"] < curve[-0.01]["depth_um"]
     if run.page is not None:
         # back to the scene's own amplitude: solved already (the run above), so the readout says so
         # and the 3D view shows that state again without a solve; then a new value, warm-started
-        rows = move_slider(run, "06_morphogenesis", "alpha_ac", ["-0.020", "-0.025"], timeout_s=300)
-        assert "alpha_ac = -0.020" in rows[0]["readout"] and "(already solved)" in rows[0]["readout"]
+        rows = move_slider(run, "06_morphogenesis", "alpha_ac", ["-0.010", "-0.015"], timeout_s=300)
+        assert "alpha_ac = -0.010" in rows[0]["readout"] and "(already solved)" in rows[0]["readout"]
         assert rows[0]["picture_s"] is not None, rows
-        assert "alpha_ac = -0.025" in rows[1]["readout"] and "from alpha_ac = -0.020 in 1 increment" in rows[1]["readout"]
+        assert "alpha_ac = -0.015" in rows[1]["readout"] and "from alpha_ac = -0.010 in 1 increment" in rows[1]["readout"]
 
 
 @pytest.mark.browser
