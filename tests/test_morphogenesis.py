@@ -260,6 +260,7 @@ def test_the_quadrature_check_reports_the_hard_yolk_furrow_unconverged(vfi_bean)
     assert 0.15 < check["relative_change"] < 0.3
     (warning,) = [w for w in vfi_bean.morphogenesis.warnings() if "quadrature" in w]
     assert "mechanics.quadrature_bonus" in warning and "%" in warning
+    assert "at order +2 (mechanics.quadrature_bonus = 2)" in warning  # the check's extra order, 0 -> 2
 
 
 @pytest.mark.slow

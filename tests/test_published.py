@@ -759,6 +759,8 @@ def test_solver_choice_threshold():
     rows = data["rows"]
     two = [r["direct_over_iterative"] for r in rows if round(r["layers"]) == 2 and r["ndof"] >= 6e4]
     (four,) = [r for r in rows if round(r["layers"]) == 4]
+    # "on one layer the two are level from 7e4 dofs": within this machine's noise (10 %) there
+    assert all(0.9 <= r["direct_over_iterative"] <= 1.1 for r in rows if round(r["layers"]) == 1 and 6e4 <= r["ndof"] < 1e5)
     small = max(abs(r["direct_s"] - r["iterative_s"]) for r in rows if r["ndof"] <= SolverSpec().auto_threshold)
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"on two layers CG is {min(two):.1f}-{max(two):.1f}x faster from 7e4 dofs, on four "

@@ -196,7 +196,8 @@ class Morphogenesis:
                            f"mechanics.penalty (now {self.problem.penalty:.4g} Pa/µm)")
         check = self.quadrature_check
         if check and abs(check["relative_change"]) > QUADRATURE_WARNING:
-            out.append(f"the bulk quadrature is not converged: at order +2 (mechanics.quadrature_bonus = "
+            extra = check["quadrature_bonus"] - self.problem.spec.quadrature_bonus  # (check_quadrature's extra_order)
+            out.append(f"the bulk quadrature is not converged: at order +{extra} (mechanics.quadrature_bonus = "
                        f"{check['quadrature_bonus']}) one Newton step moves {check['output']} from "
                        f"{check['value']:.4g} to {check['value'] + check['change']:.4g} "
                        f"({100 * check['relative_change']:+.1f} %); raise mechanics.quadrature_bonus "
