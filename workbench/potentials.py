@@ -92,13 +92,9 @@ RESIDUAL_WARNING = 1e-8
 def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -> dict:
     """Absolute and relative L2 and H1-seminorm errors against a closed form ``(value, gradient)``;
     relative to the exact solution's own norms on the mesh."""
-    from ngsolve import Integrate, InnerProduct, TaskManager
-
     from .exact import potential_errors
-    err = potential_errors(solution, exact, mesh, order)
-    with TaskManager():
-        l2 = math.sqrt(Integrate(exact[0] * exact[0], mesh, order=2 * order + 4))
-        h1 = math.sqrt(Integrate(InnerProduct(exact[1], exact[1]), mesh, order=2 * order + 4))
+    err = potential_errors(solution, exact, mesh, order, norms=True)
+    l2, h1 = err["l2_exact"], err["h1_exact"]
     return {"l2": err["l2"], "h1": err["h1"], "l2_rel": err["l2"] / l2 if l2 else float("nan"),
             "h1_rel": err["h1"] / h1 if h1 else float("nan")}
 
