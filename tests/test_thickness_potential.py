@@ -40,6 +40,24 @@ def test_slab_linear_potential_to_rounding(order):
     assert res.thickness_potential.residual < 1e-12
 
 
+def test_errors_and_norms_in_one_integration_are_the_separate_integrals():
+    """exact.potential_errors integrates the errors and the closed form's own norms as one vector
+    field (one evaluation of the element maps per point): the same rule, so the same sums as four
+    separate integrals, to rounding (measured 4e-16)."""
+    from ngsolve import Integrate, InnerProduct
+    scene, res = sphere_run(2, 0)
+    mesh, sol = res.mesh.mesh, res.thickness_potential
+    exact = scene.geometry.exact_thickness_potential()
+    together = potential_errors(sol, exact, mesh, 2, norms=True)
+    e_value, e_grad = sol.value - exact[0], sol.gradient - exact[1]
+    separate = {"l2": Integrate(e_value * e_value, mesh, order=8), "h1": Integrate(InnerProduct(e_grad, e_grad), mesh, order=8),
+                "l2_exact": Integrate(exact[0] * exact[0], mesh, order=8),
+                "h1_exact": Integrate(InnerProduct(exact[1], exact[1]), mesh, order=8)}
+    for key, value in separate.items():
+        assert together[key] ** 2 == pytest.approx(value, rel=1e-12), key
+    assert sol.exact_errors["l2_rel"] == pytest.approx(together["l2"] / together["l2_exact"], rel=1e-15)
+
+
 # (order, coarse level, fine level): levels chosen where the observed order has settled
 # (measured: p=1 L2 rates 1.50, 1.64, 1.81 over levels 0..3; p=2 2.60, 2.96; p=3 3.39, 3.89)
 # p = 3 needs levels (1, 2) (45 s; at (0, 1) it is pre-asymptotic: measured L2 3.39, H1 2.34, n0 2.16):
