@@ -340,11 +340,12 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     assert f"takes the ratio to {rows['workbench run, viz.subdivision=1']['wall_ratio']:.2f}" in readme
     assert f"`--png` adds {rows['workbench run --png']['median_wall_s'] - run['median_wall_s']:.1f} s" in readme
     stages = data["workbench_stage_median_s"]
-    assert f"the middle surface ({stages['middle_surface']:.2f} s on this\n  machine), the files ({stages['output']:.2f} s)" in readme
+    flat = " ".join(readme.split())  # (README's lines joined)
+    assert f"the middle surface ({stages['middle_surface']:.2f} s on this machine), the files ({stages['output']:.2f} s)" in flat
     direct = rows["workbench run, solver.method=direct"]
-    assert (f"with the sparse\n  Cholesky the run took {direct['median_wall_s']:.2f} s and {direct['peak_rss_mib']:.0f} MiB "
-            f"(ratio {direct['wall_ratio']:.2f};") in readme
-    assert f"medians of {data['repeats']} alternating runs" in readme
+    assert (f"with the sparse Cholesky the run took {direct['median_wall_s']:.2f} s and {direct['peak_rss_mib']:.0f} MiB "
+            f"(ratio {direct['wall_ratio']:.2f};") in flat
+    assert f"medians of {data['repeats']} alternating runs" in flat
     for name, row in rows.items():
         assert (f"| {name} | {row['median_wall_s']:.2f} | {row['min_wall_s']:.2f} | {row['peak_rss_mib']:.0f} | "
                 f"{row['wall_ratio']:.2f} | {row['memory_ratio']:.2f} |") in performance
