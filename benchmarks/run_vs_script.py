@@ -52,7 +52,7 @@ def main() -> None:
     args = parser.parse_args()
     # the workbench's bytecode, as an installed package has it (an editable install writes it at the
     # first import, unless PYTHONDONTWRITEBYTECODE is set, as on the benchmark's machine: then every
-    # run would compile its 30 modules again, 0.15 s, measured); the bare script is compiled each run
+    # run would compile the ~30 modules it imports again, 0.15 s, measured); the bare script is compiled each run
     compileall.compile_dir(str(ROOT / "workbench"), quiet=1)
     workbench = [sys.executable, "-m", "workbench.cli", "run", str(SCENE)]
     variants = {"bare script": [sys.executable, str(SCRIPT)]}

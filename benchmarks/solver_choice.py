@@ -39,17 +39,18 @@ CASES = [
 ]
 
 
-def scene_for(data: dict, order: int, refinements: int, method: str, threshold: int | None = None):
+def scene_for(data: dict, order: int, refinements: int, method: str):
     from workbench import scene_from_dict
-    solver = {"method": method} if threshold is None else {"method": method, "auto_threshold": threshold}
-    return scene_from_dict(dict(data, order=order, needs=["thickness_potential"], solver=solver,
+    return scene_from_dict(dict(data, order=order, needs=["thickness_potential"], solver={"method": method},
                                 mesh=dict(data["mesh"], refinements=refinements)))
 
 
 def iterative_method(order: int) -> str:
-    """The method ``auto`` takes above its threshold at ``order`` (workbench.potentials.choose_method)."""
-    from workbench.potentials import SCHWARZ_MAX_ORDER
-    return "cg+schwarz" if order <= SCHWARZ_MAX_ORDER else "cg+bddc"
+    """The method ``auto`` takes above its threshold at ``order``: choose_method's own answer with
+    the threshold at 0 (the cases are of order >= 2; order 1 always goes direct)."""
+    from workbench.potentials import choose_method
+    from workbench.scene import SolverSpec
+    return choose_method(SolverSpec(auto_threshold=0), 1, order)
 
 
 def one_case(data, order, refinements, repeats, queue):

@@ -32,8 +32,8 @@ def potential_errors(solution, exact: "ExactPotential", mesh: "Mesh", order: int
     H1-seminorm norms too (``l2_exact``, ``h1_exact``), by the same rule.
 
     All of them in one integration of one compiled vector field: the element maps and the closed
-    form are evaluated once per point, not once per integral (the prolate shell at p = 4: 1.2 s
-    against 3.4 s for the four integrals one by one, measured on one thread; the same values)."""
+    form are evaluated once per point, not once per integral (the prolate shell at p = 4: 1.4 s
+    against 3.4-3.7 s for the four integrals one by one, measured on one thread; the same values)."""
     from ngsolve import CF, Integrate, InnerProduct, TaskManager, grad
 
     value, gradient = (solution.value, solution.gradient) if hasattr(solution, "gradient") else (solution, grad(solution))

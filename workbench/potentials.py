@@ -101,7 +101,7 @@ def exact_errors(solution: "LaplaceSolution", exact, mesh: "Mesh", order: int) -
 
 def choose_method(spec: "SolverSpec", ndof: int, order: int = 2) -> str:
     """``auto``: sparse Cholesky on the condensed system up to ``spec.auto_threshold`` dofs
-    (5e4 by default: it wins there or loses by less than 0.1 s; benchmarks/solver_choice.py);
+    (5e4 by default: it wins there or loses by at most 0.13 s; benchmarks/solver_choice.py);
     above, CG with the two-level Schwarz preconditioner
     at orders 2 and 3 and CG + BDDC from order 4 (docs/performance.md). (Where a potential has no
     Dirichlet faces, :func:`solve_laplace` turns Schwarz into BDDC; distributed, it is BDDC.)

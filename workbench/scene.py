@@ -83,14 +83,14 @@ BDDC_COARSE = ("default", "h1amg")
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) below
+    """Linear solver. ``auto`` picks ``direct`` (sparse Cholesky on the condensed system) up to
     ``auto_threshold`` dofs; above it CG with the two-level Schwarz preconditioner at orders 2-3 and
     CG + BDDC from order 4 (``cg+schwarz`` below). Measured crossover (benchmarks/solver_choice.py,
-    2 cores, assembly + solve): the factorization's fill grows with the layers through the
-    thickness, so one layer ties at 7e4 dofs (Table 1 shell, order 4: 0.74 s against 0.75 s) and
-    loses from 1.3e5 (2.1 s against 1.8 s); two layers lose from 7e4 (1.2 s against 1.0 s), 2.2e5
-    dofs take 6.6 s against 3.2 s, the thick sphere's 1.5e5 dofs on four layers 12.0 s against 2.3 s.
-    Below 5e4 dofs direct wins or loses by less than 0.1 s.
+    2 cores, assembly + solve, direct against CG): the factorization's fill grows with the layers
+    through the thickness, so one layer ties at 7e4 dofs (Table 1 shell, order 4: 0.88 s against
+    0.84 s) and at 1.3e5 (2.09 s against 1.96 s); two layers lose from 7e4 (1.24 s against 0.80 s),
+    2.2e5 dofs take 7.1 s against 3.4 s, the thick sphere's 1.5e5 dofs on four layers 12.9 s against
+    2.7 s. Below 5e4 dofs direct wins, or loses by at most 0.13 s.
 
     ``wirebasket``: BDDC's coarse space, the ``vertices`` only or the ``edges`` too; ``auto`` takes
     vertices at order <= 3 or where the edge wirebasket would pass 1e6 dofs, edges otherwise
