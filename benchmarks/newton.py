@@ -7,8 +7,13 @@ and the yolk volume) run four ways in one process, alternating:
 - ``cached``: the same, Fa^-1 and det Fa cached per integration point (ngsolve.fem.CacheCF);
 - ``bordered``: cached, and the bordered solve (sparse Cholesky of the displacement block, a Schur
   complement for the multipliers): the stage before the closed-form tangent;
-- ``closed_form``: the residual and its tangent dP/dF in closed form, the tangent evaluated once per
-  integration point (docs/theory.md §7.6), the rigid-mode term assembled once; bordered (the default).
+- ``in_assembly``: the residual and its tangent dP/dF in closed form, both evaluated inside NGSolve's
+  assembly of the nonlinear form (the tangent cached per point, but the integrand evaluated once per
+  pair of gradient components), the rigid-mode term assembled once; bordered (the default until
+  mechanics.BULK_AT_POINTS);
+- ``closed_form``: the same closed forms, the residual as a linear form with the stress cached per
+  point and the tangent read from D written at the integration points (docs/theory.md §7.6); the
+  default.
 All four refactorize K in place from one Newton iteration to the next (its ordering kept) and use
 the polynomial form of the volume flux. The default (folded) VFI path (geometries/vfi_bean.toml:
 8 steps to 60 % apical shortening, yolk K = 10 Pa, the bulk quadrature at order 4, 14 points per
@@ -37,11 +42,12 @@ SCENE = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean_hard_yolk
 VARIANTS = {"umfpack": {"cache": False, "solver": "umfpack", "tangent": "symbolic"},
             "cached": {"cache": True, "solver": "umfpack", "tangent": "symbolic"},
             "bordered": {"cache": True, "solver": "bordered", "tangent": "symbolic"},
+            "in_assembly": {"cache": True, "solver": "bordered", "tangent": "closed_form", "at_points": False},
             "closed_form": {"cache": True, "solver": "bordered", "tangent": "closed_form"}}
 DEFAULT = "closed_form"
 # the default (folded) VFI path as well: the default against the symbolic tangent
 FOLDED = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
-FOLDED_VARIANTS = ("bordered", "closed_form", "closed_form_ngsolve_quadrature")
+FOLDED_VARIANTS = ("bordered", "in_assembly", "closed_form", "closed_form_ngsolve_quadrature")
 # the folded path at NGSolve's quadrature (bonus 0): the default's tangent and solver
 VARIANTS["closed_form_ngsolve_quadrature"] = dict(VARIANTS["closed_form"], quadrature_bonus=0)
 
@@ -54,6 +60,7 @@ def run(variant: str, upstream) -> dict:
     mechanics.CACHE_ACTIVE_STRAIN = options["cache"]
     mechanics.LINEAR_SOLVER = options["solver"]
     mechanics.TANGENT = options["tangent"]
+    mechanics.BULK_AT_POINTS = options.get("at_points", True)
     try:
         scene, res = upstream
         if "quadrature_bonus" in options:
@@ -66,6 +73,7 @@ def run(variant: str, upstream) -> dict:
         wall = time.perf_counter() - t0
     finally:
         mechanics.CACHE_ACTIVE_STRAIN, mechanics.LINEAR_SOLVER, mechanics.TANGENT = True, "bordered", "closed_form"
+        mechanics.BULK_AT_POINTS = True
     n = problem.timings["newton"]
     its = n["iterations"]
     return {"variant": variant, "scene": scene.name, "quadrature_bonus": scene.mechanics.quadrature_bonus,
@@ -95,12 +103,12 @@ def main() -> None:
                 best[(name, variant)] = row
             print(f"{name} {variant}: {row['load_path_s']:.1f} s", flush=True)
     rows = list(best.values())
-    print(f"{'scene':>18} {'variant':>11} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} "
+    print(f"{'scene':>18} {'variant':>30} {'ndof':>6} {'its':>4} {'depth um':>10} {'residual':>9} "
           f"{'linearize':>10} {'factorize':>10} {'solve':>7} {'s/it':>6} {'path s':>7} {'speed-up':>8}")
     for r in rows:
         p = r["per_iteration_s"]
         base = best[(r["scene"], "bordered")]  # the symbolic tangent, bordered
-        print(f"{r['scene']:>18} {r['variant']:>11} {r['ndof']:>6} {r['iterations']:>4} "
+        print(f"{r['scene']:>18} {r['variant']:>30} {r['ndof']:>6} {r['iterations']:>4} "
               f"{r['depth_um']:>10.6f} {p['residual']:>9.3f} {p['linearize']:>10.3f} {p['factorize']:>10.3f} "
               f"{p['solve']:>7.3f} {r['seconds_per_iteration']:>6.3f} {r['load_path_s']:>7.1f} "
               f"{base['load_path_s'] / r['load_path_s']:>8.2f}")
@@ -110,6 +118,8 @@ def main() -> None:
            "speed_up_load_path": best[(hard, "umfpack")]["load_path_s"] / best[(hard, DEFAULT)]["load_path_s"],
            "speed_up_closed_form": {name: best[(name, "bordered")]["load_path_s"] / best[(name, DEFAULT)]["load_path_s"]
                                     for name in upstream},
+           "speed_up_at_points": {name: best[(name, "in_assembly")]["load_path_s"] / best[(name, DEFAULT)]["load_path_s"]
+                                  for name in upstream},
            "goal_seconds_per_iteration": 0.15, "goal_default_path_s": 20.0}
     (RESULTS / "newton.json").write_text(json.dumps(out, indent=1))
     print(f"wrote {RESULTS / 'newton.json'}")

@@ -210,6 +210,53 @@ def test_the_closed_form_tangent_on_the_bean_with_its_constraints(vfi_bean, monk
     assert residual < 1e-12 and matrix < 1e-12
 
 
+@pytest.mark.parametrize("bonus", [0, 1, 2, 4])
+def test_the_bulk_at_the_points_is_the_bulk_inside_the_assembly(bonus, monkeypatch):
+    """mechanics.BULK_AT_POINTS (docs/theory.md §7.6): the residual as a linear form with the stress
+    cached and the tangent read from D written at the integration points, against both inside
+    NGSolve's assembly, at the rules of order 2, 3, 4 and 6 (bonus 0-4 at P2; at the odd order no
+    IntegrationRuleSpace holds the rule's points, so only the residual is split), with a graded
+    stiffness and the six rigid multipliers at a strained state: the same numbers to round-off
+    (1e-12 relative; measured ~1e-16)."""
+    from ngsolve import CF, sin, cos, x, y, z
+
+    from workbench import mechanics
+    from workbench.meshing import mesh_scene
+
+    scene = _slab_scene(material="svk", passive_stiffness=0.2, quadrature_bonus=bonus)
+    mesh = mesh_scene(scene).mesh
+    out = []
+    for at_points in (True, False):
+        monkeypatch.setattr(mechanics, "BULK_AT_POINTS", at_points)
+        problem = mechanics.build_problem(mesh, _graded_active(FA), scene, contact=False, volume=False, rigid="all")
+        assert (problem.tangent_at_points is not None) == (at_points and bonus % 2 == 0)
+        assert (problem.bulk_residual is not None) == at_points
+        problem.set_load(1.0)
+        problem.displacement.Set(CF((0.8 * sin(x / 9), 0.6 * cos(y / 7), 0.5 * sin(z / 8) * cos(x / 11))))
+        for i, index in enumerate(problem.components.values()):
+            problem.w.vec[problem.fes.Range(index).start] = 0.3 * (i + 1)
+        out.append(_residual_and_matrix(problem))
+    (r1, K1), (r2, K2) = out
+    assert np.abs(r1 - r2).max() < 1e-12 * np.abs(r2).max()
+    assert abs(K1 - K2).max() < 1e-12 * abs(K2).max()
+
+
+def test_the_surface_terms_are_added_inside_the_newton_matrix_pattern(vfi_bean):
+    """Where the bulk tangent is read at the points, the contact and yolk terms are linearized in a
+    form of their own and added at their entries' positions in the bulk's matrix: every entry of the
+    surface pattern is found there, and a pattern that is not inside is refused."""
+    from workbench.mechanics import _positions_in
+
+    problem = vfi_bean.morphogenesis.problem
+    assert problem.tangent_at_points is not None and problem.surface_form is not None
+    surface, bulk = problem.surface_form.mat, problem.form.mat
+    positions = _positions_in(surface, bulk)
+    assert np.array_equal(positions, problem.surface_positions)
+    assert surface.nze < bulk.nze and len(np.unique(positions)) == surface.nze
+    with pytest.raises(MechanicsError, match="outside the Newton matrix's pattern"):
+        _positions_in(bulk, surface)
+
+
 def test_inverting_active_strain_stops_with_the_step_and_a_loadable_state(tmp_path):
     """Fa = I + load (A - I) with A_zz = -0.5 is singular at load 2/3: the path halves its
     increment until mechanics.min_step and raises, naming the step; the last converged state

@@ -20,7 +20,8 @@ under
 
 The Lagrangian is a saddle point: plain Newton on its stationarity (no energy line search), damped
 on the residual norm. The bulk residual int P : grad v and its tangent dP/dF are in closed form
-(:func:`bulk_tangent`, docs/theory.md §7.6), the tangent evaluated once per integration point; the
+(:func:`bulk_tangent`, docs/theory.md §7.6), each evaluated once per integration point (the stress
+cached in a linear form; D written at the points, read by a linear bilinear form); the
 contact and volume terms (and the mixed form) by NGSolve's symbolic differentiation; the rigid-mode
 terms, bilinear, as one matrix assembled once. The linear solve is bordered: a symmetric sparse
 Cholesky (LDL^T) factorization of the displacement (and pressure) block, refactorized in place with
@@ -76,6 +77,10 @@ MAX_DAMPING = 4
 TANGENT = "closed_form"      # or "symbolic": NGSolve's second derivative of the energy
 CACHE_ACTIVE_STRAIN = True   # (symbolic only) Fa^-1, det Fa cached per integration point
 LINEAR_SOLVER = "bordered"   # or "umfpack" on the whole matrix
+# (closed form, tetrahedra) the bulk residual as a linear form with the stress cached per point, and
+# the tangent read from D written at the integration points (build_problem); False: both inside
+# NGSolve's assembly of the nonlinear form (the same numbers, 1.5x slower over the VFI path)
+BULK_AT_POINTS = True
 
 
 # ---------------------------------------------------------------------------------------------
@@ -245,19 +250,50 @@ class Problem:
     # added to the residual and the Newton matrix (same sparsity pattern as ``form``'s), or None
     rigid_form: "BilinearForm | None" = None
     rigid_pattern_checked: bool = False
+    # the closed-form residual in two parts (None: ``form.Apply``): the bulk's int P : grad v as a
+    # linear form of the state, P cached once per integration point, and the contact and volume
+    # terms' ``Variation``s alone in a form of their own, applied
+    bulk_residual: "Any" = None
+    surface_form: "BilinearForm | None" = None
+    # (D's field, the mesh's integration points, D's values there as 81 x npoints): D is written
+    # there before each matrix assembly (None: D is evaluated inside the assembly)
+    tangent_at_points: "tuple | None" = None
+    # where the surface form's matrix entries sit in the Newton matrix's (found at the first matrix)
+    surface_positions: "np.ndarray | None" = None
     # K's sparse Cholesky, kept from one Newton solve to the next: the matrix is re-assembled in place,
     # so its fill-reducing ordering holds and only the numbers are factorized again
     factorization: dict = field(default_factory=dict)
 
     def residual(self, out) -> None:
         """The gradient of the Lagrangian at ``w`` into ``out`` (every dof, free or not)."""
-        self.form.Apply(self.w.vec, out)
+        if self.bulk_residual is None:
+            self.form.Apply(self.w.vec, out)
+        else:
+            if self.surface_form is None:
+                out[:] = 0.0
+            else:
+                self.surface_form.Apply(self.w.vec, out)
+            self.bulk_residual.Assemble()
+            out.data += self.bulk_residual.vec
         if self.rigid_form is not None:
             out.data += self.rigid_form.mat * self.w.vec
 
     def linearize(self):
         """The Newton matrix (the Lagrangian's Hessian) at ``w``, assembled into ``form.mat``."""
-        self.form.AssembleLinearization(self.w.vec)
+        if self.tangent_at_points is not None:
+            tangent, points, values = self.tangent_at_points
+            values[:] = tangent(points).T
+            # the bulk's tangent is linear in the trial function: Assemble reads D at the points
+            # (AssembleLinearization would differentiate it again: 0.49 against 0.23 s, measured)
+            self.form.Assemble()
+            if self.surface_form is not None:
+                self.surface_form.AssembleLinearization(self.w.vec)
+                values = self.form.mat.AsVector().FV().NumPy()
+                if self.surface_positions is None:
+                    self.surface_positions = _positions_in(self.surface_form.mat, self.form.mat)
+                values[self.surface_positions] += self.surface_form.mat.AsVector().FV().NumPy()
+        else:
+            self.form.AssembleLinearization(self.w.vec)
         if self.rigid_form is not None:
             if not self.rigid_pattern_checked:  # at the first matrix: the first time both exist
                 if not _same_pattern(self.form.mat, self.rigid_form.mat):  # pragma: no cover - one graph per space
@@ -349,8 +385,9 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     ``contact``/``volume`` default to the scene's mechanics switches; ``rigid = 'all'`` removes all
     six rigid modes by multipliers (an unconstrained body: the patch test); without contact the free
     rigid modes are removed anyway (module docstring)."""
-    from ngsolve import (CF, BilinearForm, Cross, Det, GridFunction, Grad, H1, Id, InnerProduct, Integrate,
-                         Inv, NumberSpace, Parameter, Variation, VectorH1, ds, dx, specialcf, x, y, z)
+    from ngsolve import (CF, ET, VOL, BilinearForm, Cross, Det, GridFunction, Grad, H1, Id, InnerProduct,
+                         Integrate, IntegrationRule, Inv, LinearForm, NumberSpace, Parameter, Variation, VectorH1,
+                         ds, dx, specialcf, x, y, z)
     from ngsolve.fem import CacheCF
 
     from .potentials import rx
@@ -405,6 +442,9 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     # factorization of the bordered solve
     form = BilinearForm(fes, symmetric=True)
     rigid_form = None
+    # the closed form's split residual and its tangent at the integration points (Problem.residual,
+    # Problem.linearize), where the mesh allows them
+    bulk_residual = surface_form = tangent_at_points = None
     stiffness = passive_stiffness(spec, active)
     # NGSolve integrates the bulk with order 2p - 2 on tetrahedra (4 points at P2): exact for a
     # constant tangent on straight elements, not for a large-rotation one (docs/theory.md §7.7)
@@ -425,18 +465,59 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         for r in rotations:
             form += Variation(parts[names[r]] * modes[r] * dx)
     else:
-        # the residual int P : grad v with P in closed form (stress_pk1), and as its linearization
-        # the closed-form tangent dP/dF, evaluated once per integration point at the current state
-        # and cached (a CacheCF is precomputed per element in the bilinear assembly, not in the
-        # automatic differentiation): docs/theory.md §7.6
+        # the bulk residual int P : grad v with P in closed form (stress_pk1) and its tangent dP/dF in
+        # closed form (bulk_tangent), each evaluated once per integration point: docs/theory.md §7.6
         Fa_inv, det_Fa = CacheCF(Inv(Fa)), CacheCF(Det(Fa) * stiffness)
-        residual = det_Fa * InnerProduct(stress_pk1(F * Fa_inv, spec.material, lam, mu), Grad(v) * Fa_inv)
         state = w.components[0] if len(spaces) > 1 else w
-        D = CacheCF(bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa) * stiffness, spec.material, lam, mu).Compile())
-        tangent = InnerProduct(D * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
-        bulk = residual * bulk_dx
-        bulk.linearization = tangent * bulk_dx
-        form += bulk
+        tangent_cf = bulk_tangent(Id(3) + Grad(state), Inv(Fa), Det(Fa) * stiffness, spec.material, lam, mu).Compile()
+        rule_order = 2 * spec.order - 2 + spec.quadrature_bonus
+        if BULK_AT_POINTS and {str(el.type) for el in mesh.Elements(VOL)} == {"ET.TET"}:
+            # the residual as a linear form of the state with the stress P Fa^-T det Fa cached:
+            # evaluated once per integration point, not once per test-function component (measured
+            # on the VFI bean, P2, 14 points: 0.115 -> 0.06 s per residual). Its rule is the one
+            # NGSolve picks for the bilinear form, order 2p - 2 + bonus, named (a linear form would
+            # pick another)
+            rule = {ET.TET: IntegrationRule(ET.TET, rule_order)}
+            stress = det_Fa * stress_pk1((Id(3) + Grad(state)) * Fa_inv, spec.material, lam, mu) * Fa_inv.trans
+            bulk_residual = LinearForm(fes)
+            bulk_residual += InnerProduct(CacheCF(stress.Compile()), Grad(v)) * dx(intrules=rule)
+            surface_form = BilinearForm(fes, symmetric=True)
+        if bulk_residual is not None and rule_order % 2 == 0:
+            # the tangent from D stored at the integration points (Problem.linearize writes it):
+            # an IntegrationRuleSpace of order k holds the points of NGSolve's rule of order 2k,
+            # the bulk's own. Built with NGSolve's proxy differentiation on, the element matrices
+            # read D once per point instead of evaluating the integrand once per pair of gradient
+            # components (81): measured on the VFI bean, P2, 14 points, the bulk's share of the
+            # matrix 0.32 -> 0.13 s, plus 0.09 s to evaluate D, the same matrix to round-off.
+            # (With the flag off again, NGSolve reads that derivative transposed: D is symmetric.)
+            from ngsolve import VectorValued, ngsglobals
+            from ngsolve.comp import IntegrationRuleSpace
+            rule_ir = IntegrationRule(ET.TET, rule_order)
+            points_space = IntegrationRuleSpace(mesh, order=rule_order // 2)
+            if points_space.ndof != mesh.ne * len(rule_ir.points):  # pragma: no cover - NGSolve's convention
+                raise MechanicsError(f"IntegrationRuleSpace(order={rule_order // 2}) has {points_space.ndof} points "
+                                     f"on {mesh.ne} tetrahedra, not the {len(rule_ir.points)} per element of "
+                                     f"the order-{rule_order} rule")
+            at_points = GridFunction(VectorValued(points_space, 81))
+            tangent = InnerProduct(at_points.Reshape((9, 9)) * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
+            uses_diff = ngsglobals.symbolic_integrator_uses_diff
+            ngsglobals.symbolic_integrator_uses_diff = True
+            try:
+                form += tangent * dx(intrules=rule)
+            finally:
+                ngsglobals.symbolic_integrator_uses_diff = uses_diff
+            tangent_at_points = (tangent_cf, mesh.MapToAllElements(rule_ir, VOL),
+                                 at_points.vec.FV().NumPy().reshape(81, -1))
+        else:
+            # the residual int P : grad v with P in closed form (stress_pk1), and as its
+            # linearization the closed-form tangent dP/dF, evaluated once per integration point at
+            # the current state and cached (a CacheCF is precomputed per element in the bilinear
+            # assembly, not in the automatic differentiation): docs/theory.md §7.6
+            residual = det_Fa * InnerProduct(stress_pk1(F * Fa_inv, spec.material, lam, mu), Grad(v) * Fa_inv)
+            bulk = residual * bulk_dx
+            bulk.linearization = InnerProduct(CacheCF(tangent_cf) * Grad(u).Reshape((9,)),
+                                              Grad(v).Reshape((9,))) * bulk_dx
+            form += bulk
         # the rigid multipliers' terms lambda_r m_r(u) are bilinear and do not depend on the state:
         # one matrix, assembled once (not in the bulk's integrand: with the multipliers' proxies in
         # it NGSolve integrates the straight elements two orders higher, another discretization)
@@ -445,11 +526,17 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             rigid_form = BilinearForm(fes, symmetric=True)
             rigid_form += sum(parts[names[r]] * modes_v[r] + tests[names[r]] * modes_u[r] for r in rotations) * dx
 
+    # the contact and volume terms go into the Newton form, or, where the bulk tangent is read at the
+    # integration points, only into the surface form, whose linearization is added to the bulk's
+    # matrix (Problem.linearize; the two forms' sparsity patterns differ)
+    surface_terms_into = [f for f in (form if tangent_at_points is None else None, surface_form) if f is not None]
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
     if contact:
         gap = membrane_gap(g, X, u)
-        form += Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
+        contact_term = Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
+        for target in surface_terms_into:
+            target += contact_term
     face_normal = specialcf.normal(3)
     if volume and "inner" not in boundaries:
         raise ValueError(f"a volume constraint needs an 'inner' face; the mesh has {sorted(boundaries)}")
@@ -476,7 +563,9 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
         lagrangian = lam_v * (flux - V0 / area) - (0.5 * V0 / area) * compliance * lam_v * lam_v
         # compiled: its second derivative 0.024 -> 0.017 s per linearization, the residual's share
         # 0.005 -> 0.003 s (VFI bean, P2, measured), the same values
-        form += Variation(lagrangian.Compile() * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+        volume_term = Variation(lagrangian.Compile() * ds(rx("inner"), bonus_intorder=VOLUME_BONUS_ORDER))
+        for target in surface_terms_into:
+            target += volume_term
     if rigid_form is not None:
         rigid_form.Assemble()
     reference_volume = Integrate(CF(1.0) * dx, mesh)
@@ -487,7 +576,25 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    reference_volume=reference_volume, has_volume=volume, has_contact=contact,
                    penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations),
                    poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
+                   bulk_residual=bulk_residual, tangent_at_points=tangent_at_points,
+                   surface_form=surface_form if surface_form is not None and (contact or volume) else None,
                    timings={"build": time.perf_counter() - t0})
+
+
+def _positions_in(part, whole) -> np.ndarray:
+    """The index in ``whole``'s stored values of each of ``part``'s (two sparse matrices, ``part``'s
+    pattern inside ``whole``'s: a surface form's inside the bulk form's, on one space)."""
+    (_, cols_p, rows_p), (_, cols_w, rows_w) = part.CSR(), whole.CSR()
+    rows_p, rows_w = np.asarray(rows_p, dtype=np.int64), np.asarray(rows_w, dtype=np.int64)
+    n = max(whole.width, whole.height)
+    keys_w = np.repeat(np.arange(len(rows_w) - 1, dtype=np.int64), np.diff(rows_w)) * n + np.asarray(cols_w, dtype=np.int64)
+    keys_p = np.repeat(np.arange(len(rows_p) - 1, dtype=np.int64), np.diff(rows_p)) * n + np.asarray(cols_p, dtype=np.int64)
+    if np.any(np.diff(keys_w) <= 0):  # pragma: no cover - NGSolve's rows are sorted
+        raise MechanicsError("the Newton matrix's column indices are not sorted")
+    positions = np.searchsorted(keys_w, keys_p)
+    if np.any(positions >= len(keys_w)) or np.any(keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p):
+        raise MechanicsError("the surface terms' matrix has entries outside the Newton matrix's pattern")
+    return positions
 
 
 def _same_pattern(a, b) -> bool:
