@@ -258,7 +258,11 @@ class Problem:
     # (D's field, the mesh's integration points, D's values there as 81 x npoints): D is written
     # there before each matrix assembly (None: D is evaluated inside the assembly)
     tangent_at_points: "tuple | None" = None
-    # where the surface form's matrix entries sit in the Newton matrix's (found at the first matrix)
+    # the bulk tangent on the displacement space alone (None: on ``fes``, which is that space), whose
+    # entries are written into the Newton matrix's; where its and the surface form's entries sit in
+    # the Newton matrix's (found at the first matrix)
+    displacement_form: "BilinearForm | None" = None
+    displacement_positions: "np.ndarray | None" = None
     surface_positions: "np.ndarray | None" = None
     # K's sparse Cholesky, kept from one Newton solve to the next: the matrix is re-assembled in place,
     # so its fill-reducing ordering holds and only the numbers are factorized again
@@ -274,7 +278,8 @@ class Problem:
             else:
                 self.surface_form.Apply(self.w.vec, out)
             self.bulk_residual.Assemble()
-            out.data += self.bulk_residual.vec
+            bulk = self.bulk_residual.vec.FV().NumPy()  # the displacement dofs, numbered first
+            out.FV().NumPy()[:len(bulk)] += bulk
         if self.rigid_form is not None:
             out.data += self.rigid_form.mat * self.w.vec
 
@@ -285,10 +290,19 @@ class Problem:
             values[:] = tangent(points).T
             # the bulk's tangent is linear in the trial function: Assemble reads D at the points
             # (AssembleLinearization would differentiate it again: 0.49 against 0.23 s, measured)
-            self.form.Assemble()
+            if self.displacement_form is None:
+                self.form.Assemble()
+                values = self.form.mat.AsVector().FV().NumPy()
+            else:
+                self.displacement_form.Assemble()
+                if self.displacement_positions is None:
+                    self.form.Assemble()  # the Newton matrix, once: its pattern
+                    self.displacement_positions = _positions_in(self.displacement_form.mat, self.form.mat)
+                values = self.form.mat.AsVector().FV().NumPy()
+                values[:] = 0.0  # (the bulk has no multiplier entries)
+                values[self.displacement_positions] = self.displacement_form.mat.AsVector().FV().NumPy()
             if self.surface_form is not None:
                 self.surface_form.AssembleLinearization(self.w.vec)
-                values = self.form.mat.AsVector().FV().NumPy()
                 if self.surface_positions is None:
                     self.surface_positions = _positions_in(self.surface_form.mat, self.form.mat)
                 values[self.surface_positions] += self.surface_form.mat.AsVector().FV().NumPy()
@@ -444,7 +458,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     rigid_form = None
     # the closed form's split residual and its tangent at the integration points (Problem.residual,
     # Problem.linearize), where the mesh allows them
-    bulk_residual = surface_form = tangent_at_points = None
+    bulk_residual = surface_form = tangent_at_points = displacement_form = None
     stiffness = passive_stiffness(spec, active)
     # NGSolve integrates the bulk with order 2p - 2 on tetrahedra (4 points at P2): exact for a
     # constant tangent on straight elements, not for a large-rotation one (docs/theory.md §7.7)
@@ -479,8 +493,11 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             # pick another)
             rule = {ET.TET: IntegrationRule(ET.TET, rule_order)}
             stress = det_Fa * stress_pk1((Id(3) + Grad(state)) * Fa_inv, spec.material, lam, mu) * Fa_inv.trans
-            bulk_residual = LinearForm(fes)
-            bulk_residual += InnerProduct(CacheCF(stress.Compile()), Grad(v)) * dx(intrules=rule)
+            # on the displacement space alone where there are multipliers: a NumberSpace dof is in
+            # every element, which doubles the cost of the compound space's assembly (measured)
+            u_test = u_space.TestFunction() if len(spaces) > 1 else v
+            bulk_residual = LinearForm(u_space)
+            bulk_residual += InnerProduct(CacheCF(stress.Compile()), Grad(u_test)) * dx(intrules=rule)
             surface_form = BilinearForm(fes, symmetric=True)
         if bulk_residual is not None and rule_order % 2 == 0:
             # the tangent from D stored at the integration points (Problem.linearize writes it):
@@ -499,11 +516,17 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                                      f"on {mesh.ne} tetrahedra, not the {len(rule_ir.points)} per element of "
                                      f"the order-{rule_order} rule")
             at_points = GridFunction(VectorValued(points_space, 81))
-            tangent = InnerProduct(at_points.Reshape((9, 9)) * Grad(u).Reshape((9,)), Grad(v).Reshape((9,)))
+
+            def tangent(trial, test):
+                return InnerProduct(at_points.Reshape((9, 9)) * Grad(trial).Reshape((9,)), Grad(test).Reshape((9,)))
             uses_diff = ngsglobals.symbolic_integrator_uses_diff
             ngsglobals.symbolic_integrator_uses_diff = True
             try:
-                form += tangent * dx(intrules=rule)
+                # the Newton form on the whole space, for the matrix and its pattern (assembled once)
+                form += tangent(u, v) * dx(intrules=rule)
+                if len(spaces) > 1:  # and the same on the displacement space alone, for its numbers
+                    displacement_form = BilinearForm(u_space, symmetric=True)
+                    displacement_form += tangent(*u_space.TnT()) * dx(intrules=rule)
             finally:
                 ngsglobals.symbolic_integrator_uses_diff = uses_diff
             tangent_at_points = (tangent_cf, mesh.MapToAllElements(rule_ir, VOL),
@@ -577,6 +600,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations),
                    poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
                    bulk_residual=bulk_residual, tangent_at_points=tangent_at_points,
+                   displacement_form=displacement_form,
                    surface_form=surface_form if surface_form is not None and (contact or volume) else None,
                    timings={"build": time.perf_counter() - t0})
 
