@@ -2,7 +2,8 @@
 band against the active extension, one curve per material and, for the neo-Hookean material, two
 with the tissue outside the band softer (mechanics.passive_stiffness r = 0.3 and 0.1: how much of
 the extension the surrounding tissue takes back), each run until its solver stops, and why it
-stopped (classified as in benchmarks/furrow.py).
+stopped (classified as in benchmarks/furrow.py); and the softest tissue's path on to alpha_z = 2, for
+the active extension at which the band itself doubles.
 
 Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced form, P2, one layer,
 vitelline contact and a hard yolk: the paper's constraints) ramped to alpha_z = 1.0 (the band's
@@ -13,7 +14,7 @@ beside the elongation its active strain alone asks for (workbench.morphogenesis.
 min det F, the yolk pressure and the lowest eigenvalue of the constrained tangent
 (workbench.stability, mu h^2/E: > 0 stable).
 
-    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean, neo_hookean_passive_0.3, _0.1 (~10 min)
+    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean, neo_hookean_passive_0.3, _0.1, _0.1_to_alpha_z_2
     python benchmarks/germband.py --replay        # the tables from results/germband.json
 
 Prints one table per curve and a summary; writes benchmarks/results/germband.json (merged per curve).
@@ -41,6 +42,10 @@ BASE = [f"amplitudes.alpha_z={ALPHA_Z}", f"amplitudes.alpha_theta={ALPHA_THETA}"
 CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.material='neo_hookean'"],
           **{f"neo_hookean_passive_{r:g}": ["mechanics.material='neo_hookean'", f"mechanics.passive_stiffness={r:g}"]
              for r in (0.3, 0.1)}}
+# how far the band's cells must extend for the band itself to double: the softest tissue's path on
+# to alpha_z = 2 (alpha_theta = -2/3: det Fa = 1 at the end), in load steps of the same size
+CURVES["neo_hookean_passive_0.1_to_alpha_z_2"] = CURVES["neo_hookean_passive_0.1"] + [
+    "amplitudes.alpha_z=2.0", f"amplitudes.alpha_theta={-2 / 3!r}", f"mechanics.steps={2 * STEPS}"]
 
 
 def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
@@ -65,9 +70,10 @@ def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
              "min_det_F": s["min_det_F"], "lowest_h2_over_E": s["lowest_h2_over_E"],
              "yolk_pressure_Pa": s.get("yolk_pressure_Pa"), "newton_iterations": s["newton_iterations"]}
             for s in steps]
+    end = scene.active_targets()["alpha_z"]
     return {"curve": label, "overrides": overrides, "ndof": problem.fes.ndof, "rows": rows,
-            "stopped": classify(rows, reason, 1.0 / STEPS, name="alpha_z", end=ALPHA_Z), "error": reason,
-            "wall_s": wall, "end_alpha_z": rows[-1]["alpha_z"]}
+            "stopped": classify(rows, reason, 1.0 / scene.mechanics.steps, name="alpha_z", end=end),
+            "error": reason, "wall_s": wall, "end_alpha_z": rows[-1]["alpha_z"], "target_alpha_z": end}
 
 
 def print_curve(c: dict) -> None:
@@ -96,7 +102,8 @@ def main() -> None:
                                     "curves": list(curves.values())}, indent=1))
     if not names:
         for c in curves.values():
-            c["stopped"] = classify(c["rows"], c["error"], 1.0 / STEPS, name="alpha_z", end=ALPHA_Z)
+            end = c.get("target_alpha_z", ALPHA_Z)
+            c["stopped"] = classify(c["rows"], c["error"], ALPHA_Z / (STEPS * end), name="alpha_z", end=end)
             print_curve(c)
         path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
     print(f"\n{'curve':>24} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'band %':>7} {'wall s':>7}")

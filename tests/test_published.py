@@ -470,7 +470,7 @@ def test_readme_newton_numbers_are_the_benchmarks():
     hard, folded = "vfi_bean_hard_yolk", "vfi_bean"
     rows = [r for r in published("newton")["rows"] if r["scene"] == hard]
     # (the hard yolk has NGSolve's quadrature already: its last variant repeats the default)
-    assert {r["variant"] for r in rows} == {"umfpack", "cached", "bordered", "closed_form",
+    assert {r["variant"] for r in rows} == {"umfpack", "cached", "bordered", "in_assembly", "closed_form",
                                             "closed_form_ngsolve_quadrature"}
     assert {r["iterations"] for r in rows} == {44} and {r["quadrature_bonus"] for r in rows} == {0}
     assert max(r["depth_um"] for r in rows) - min(r["depth_um"] for r in rows) < 1e-12 * rows[0]["depth_um"]
@@ -483,20 +483,33 @@ def test_readme_newton_numbers_are_the_benchmarks():
                 f" | {row['load_path_s']:.1f} s |")
     assert cells(fast) in readme and cells(_newton_row(folded, "closed_form")) in readme
     assert cells(_newton_row(folded, "closed_form_ngsolve_quadrature")) in readme
+    for scene in (hard, folded):  # the previous default, the bulk evaluated inside NGSolve's assembly
+        assert f"| closed form inside the assembly, bordered | {cells(_newton_row(scene, 'in_assembly'))}" in readme
     assert f"| 44 | {symbolic['seconds_per_iteration']:.2f} ({symbolic['per_iteration_s']['linearize']:.2f}, " in readme
     assert f"| 44 | {whole['seconds_per_iteration']:.2f} | {whole['load_path_s']:.1f} s |" in readme
     default = _newton_row(folded, "closed_form")
     ngsolve = _newton_row(folded, "closed_form_ngsolve_quadrature")
     assert default["quadrature_bonus"] == 2 and ngsolve["quadrature_bonus"] == 0
     assert (default["iterations"], ngsolve["iterations"]) == (73, 69)
-    assert round(default["load_path_s"] / ngsolve["load_path_s"], 2) == 1.24
-    assert "The 14-point quadrature costs 1.24x per path" in readme
+    assert round(default["load_path_s"] / ngsolve["load_path_s"], 2) == 1.08
+    assert "The 14-point quadrature now costs 1.08x per\npath" in readme
     assert round(ngsolve["depth_um"], 1) == 19.3 and round(default["depth_um"], 1) == 28.8
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "bordered")["depth_um"], rel=1e-12)
+    assert default["depth_um"] == pytest.approx(_newton_row(folded, "in_assembly")["depth_um"], rel=1e-12)
     speed_up = published("newton")["speed_up_closed_form"]
-    assert (round(speed_up[hard], 1), round(speed_up[folded], 1)) == (2.6, 3.8)
-    # the machine factor README states: the same UMFPACK and closed-form paths as the earlier table
-    assert (round(whole["load_path_s"], 1), round(fast["load_path_s"], 1)) == (134.7, 45.0)
+    assert (round(speed_up[hard], 1), round(speed_up[folded], 1)) == (3.6, 7.0)
+    at_points = published("newton")["speed_up_at_points"]
+    assert (round(at_points[hard], 2), round(at_points[folded], 2)) == (1.17, 1.52)
+    assert "folded path is 1.52x faster than inside the assembly, and the hard-yolk path\n1.17x" in readme
+    # the machine factor README states: the same UMFPACK and in-assembly paths as the earlier table
+    in_assembly = _newton_row(hard, "in_assembly")
+    assert (round(whole["load_path_s"], 1), round(in_assembly["load_path_s"], 1)) == (168.6, 36.5)
+    assert "44.8 s there and 168.6 s here, the same closed form inside the assembly 12.9 s\nand 36.5 s" in readme
+    factors = (round(in_assembly["load_path_s"] / 12.9, 1), round(whole["load_path_s"] / 44.8, 1))
+    assert f"a VM {factors[0]}–{factors[1]}x slower" in readme
+    # README's estimate for the earlier machine: the default folded path divided by the two factors
+    assert (f"{default['load_path_s'] / factors[1]:.0f}–{default['load_path_s'] / factors[0]:.0f} s by the two ratios"
+            in " ".join(readme.split()))
 
 
 def test_newton_damping_finding():
