@@ -493,6 +493,8 @@ def test_readme_newton_numbers_are_the_benchmarks():
     assert (default["iterations"], ngsolve["iterations"]) == (73, 69)
     assert round(default["load_path_s"] / ngsolve["load_path_s"], 2) == 1.08
     assert "The 14-point quadrature now costs 1.08x per\npath" in readme
+    per_iteration = default["seconds_per_iteration"] / ngsolve["seconds_per_iteration"]
+    assert f"the 14-point one (now {per_iteration:.2f}x per\nNewton iteration" in readme
     assert round(ngsolve["depth_um"], 1) == 19.3 and round(default["depth_um"], 1) == 28.8
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "bordered")["depth_um"], rel=1e-12)
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "in_assembly")["depth_um"], rel=1e-12)
@@ -624,6 +626,37 @@ def test_readme_softer_passive_tissue_numbers_are_the_benchmarks():
     assert uniform < ends[0.3] < ends[0.1] < 86.1
     assert ("lengthens 49.3 % at r = 0.3 and\n64.9 % at r = 0.1" in readme
             and "moves 60.2 µm and stands at 0.45 % EL" in readme)
+
+
+def test_readme_doubled_band_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.4's doubled band, read back from germband.json: on the softest
+    tissue (r = 0.1) on to alpha_z = 2 the band's own elongation crosses 100 % between alpha_z = 1.5
+    and 1.6, every state stable, min det F >= 0.75, and its tip reaches the pole and comes back
+    (its z grows again past it)."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    theory = (ROOT / "docs/theory.md").read_text()
+    curve = _germband_curve("neo_hookean_passive_0.1_to_alpha_z_2")
+    assert curve["stopped"] == "completed" and curve["target_alpha_z"] == 2.0
+    by = {round(r["alpha_z"], 4): r for r in curve["rows"]}
+    assert by[1.5]["band_elongation_percent"] < 100 < by[1.6]["band_elongation_percent"]
+    last, pole = curve["rows"][-1], min(curve["rows"], key=lambda r: r["tip_percent_el"])
+    assert round(pole["alpha_z"], 4) == 1.1 and last["tip_percent_el"] > 50 * pole["tip_percent_el"]
+    assert last["alpha_theta"] == pytest.approx(-2 / 3, rel=1e-12)
+    quoted = (f"lengthens {by[1.5]['band_elongation_percent']:.1f} % at α_z = 1.5 and "
+              f"{by[1.6]['band_elongation_percent']:.1f} % at α_z = 1.6 "
+              f"({last['band_elongation_percent']:.1f} % at 2, against its cells' "
+              f"{last['band_free_elongation_percent']:.1f} %)")
+    assert quoted in readme
+    lowest = min(r["lowest_h2_over_E"] for r in curve["rows"])
+    assert f"(μ h²/E ≥ {lowest:.1e})".replace("e-0", "e-") in readme and lowest > 0
+    assert min(r["min_det_F"] for r in curve["rows"]) >= 0.75 and "min det F stays at or above 0.75" in readme
+    assert (f"reaches the posterior pole ({pole['tip_percent_el']:.2f} % EL at α_z = 1.1)" in readme
+            and f"to {last['tip_percent_el']:.1f} % EL at α_z = 2" in readme)
+    assert (f"| to the pole ({pole['tip_percent_el']:.2f} % EL at α_z = 1.1), then back to "
+            f"{last['tip_percent_el']:.1f} % EL ({last['tip_shift_um']:.1f} µm) | "
+            f"{by[1.6]['band_elongation_percent']:.1f} % at α_z = 1.6, {last['band_elongation_percent']:.1f} % at 2 "
+            f"({last['band_free_elongation_percent']:.1f} %) | completed, μ h²/E ≥ {lowest:.1e}".replace("e-0", "e-")
+            .replace("(-", "(−") in theory)
 
 
 @pytest.mark.slow
