@@ -494,7 +494,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             rule = {ET.TET: IntegrationRule(ET.TET, rule_order)}
             stress = det_Fa * stress_pk1((Id(3) + Grad(state)) * Fa_inv, spec.material, lam, mu) * Fa_inv.trans
             # on the displacement space alone where there are multipliers: a NumberSpace dof is in
-            # every element, which doubles the cost of the compound space's assembly (measured)
+            # every element, and the compound space's assembly costs 1.3x (this tangent) to 2x (a
+            # Laplacian) that of the displacement space alone (measured on the VFI bean)
             u_test = u_space.TestFunction() if len(spaces) > 1 else v
             bulk_residual = LinearForm(u_space)
             bulk_residual += InnerProduct(CacheCF(stress.Compile()), Grad(u_test)) * dx(intrules=rule)
@@ -505,7 +506,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             # the bulk's own. Built with NGSolve's proxy differentiation on, the element matrices
             # read D once per point instead of evaluating the integrand once per pair of gradient
             # components (81): measured on the VFI bean, P2, 14 points, the bulk's share of the
-            # matrix 0.32 -> 0.13 s, plus 0.09 s to evaluate D, the same matrix to round-off.
+            # matrix 0.32 -> 0.13 s, plus 0.07-0.09 s to evaluate D, the same matrix to round-off.
             # (With the flag off again, NGSolve reads that derivative transposed: D is symmetric.)
             from ngsolve import VectorValued, ngsglobals
             from ngsolve.comp import IntegrationRuleSpace
@@ -606,18 +607,23 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
 
 
 def _positions_in(part, whole) -> np.ndarray:
-    """The index in ``whole``'s stored values of each of ``part``'s (two sparse matrices, ``part``'s
-    pattern inside ``whole``'s: a surface form's inside the bulk form's, on one space)."""
-    (_, cols_p, rows_p), (_, cols_w, rows_w) = part.CSR(), whole.CSR()
-    rows_p, rows_w = np.asarray(rows_p, dtype=np.int64), np.asarray(rows_w, dtype=np.int64)
+    """The index in ``whole``'s stored values of each of ``part``'s (two sparse matrices on dofs
+    numbered alike, ``part``'s pattern inside ``whole``'s: the surface form's or the displacement
+    space's bulk inside the Newton matrix)."""
     n = max(whole.width, whole.height)
-    keys_w = np.repeat(np.arange(len(rows_w) - 1, dtype=np.int64), np.diff(rows_w)) * n + np.asarray(cols_w, dtype=np.int64)
-    keys_p = np.repeat(np.arange(len(rows_p) - 1, dtype=np.int64), np.diff(rows_p)) * n + np.asarray(cols_p, dtype=np.int64)
+
+    def keys(matrix):  # row * n + column of every stored entry, in storage order
+        _, cols, rows = matrix.CSR()
+        rows = np.asarray(rows, dtype=np.int64)
+        return np.repeat(np.arange(len(rows) - 1, dtype=np.int64), np.diff(rows)) * n + np.asarray(cols, dtype=np.int64)
+    keys_w, keys_p = keys(whole), keys(part)
     if np.any(np.diff(keys_w) <= 0):  # pragma: no cover - NGSolve's rows are sorted
         raise MechanicsError("the Newton matrix's column indices are not sorted")
     positions = np.searchsorted(keys_w, keys_p)
     if np.any(positions >= len(keys_w)) or np.any(keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p):
-        raise MechanicsError("the surface terms' matrix has entries outside the Newton matrix's pattern")
+        raise MechanicsError(f"a matrix of {len(keys_p)} entries has "
+                             f"{int(np.sum(keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p))} outside "
+                             f"the Newton matrix's pattern")
     return positions
 
 
