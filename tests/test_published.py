@@ -493,6 +493,17 @@ def test_readme_newton_numbers_are_the_benchmarks():
     assert (default["iterations"], ngsolve["iterations"]) == (73, 69)
     assert round(default["load_path_s"] / ngsolve["load_path_s"], 2) == 1.08
     assert "The 14-point quadrature now costs 1.08x per\npath" in readme
+    theory = " ".join((ROOT / "docs" / "theory.md").read_text().split())
+    assert (f"the matrix takes {default['per_iteration_s']['linearize']:.2f} s against "
+            f"{ngsolve['per_iteration_s']['linearize']:.2f} s, and the path 1.08x the time") in theory
+    performance = " ".join((ROOT / "docs" / "performance.md").read_text().split())
+    lin = default["per_iteration_s"]["linearize"] / ngsolve["per_iteration_s"]["linearize"]
+    assert f"the points (the section below), {lin:.2f}x and 1.08x (newton.json)" in performance
+    before = {scene: _newton_row(scene, "in_assembly")["load_path_s"] for scene in (hard, folded)}
+    assert (f"the folded furrow goes from {before[folded]:.1f} to {default['load_path_s']:.1f} s "
+            f"({before[folded] / default['load_path_s']:.2f}x) and the hard yolk from {before[hard]:.1f} to "
+            f"{fast['load_path_s']:.1f} s ({before[hard] / fast['load_path_s']:.2f}x;") in performance
+    assert f"took the path from {before[folded]:.1f} to {default['load_path_s']:.1f} s in one run" in theory
     per_iteration = default["seconds_per_iteration"] / ngsolve["seconds_per_iteration"]
     assert f"the 14-point one (now {per_iteration:.2f}x per\nNewton iteration" in readme
     assert round(ngsolve["depth_um"], 1) == 19.3 and round(default["depth_um"], 1) == 28.8
