@@ -499,7 +499,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             u_test = u_space.TestFunction() if len(spaces) > 1 else v
             bulk_residual = LinearForm(u_space)
             bulk_residual += InnerProduct(CacheCF(stress.Compile()), Grad(u_test)) * dx(intrules=rule)
-            surface_form = BilinearForm(fes, symmetric=True)
+            surface_form = BilinearForm(fes, symmetric=True) if contact or volume else None
         if bulk_residual is not None and rule_order % 2 == 0:
             # the tangent from D stored at the integration points (Problem.linearize writes it):
             # an IntegrationRuleSpace of order k holds the points of NGSolve's rule of order 2k,
@@ -510,7 +510,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
             # (With the flag off again, NGSolve reads that derivative transposed: D is symmetric.)
             from ngsolve import VectorValued, ngsglobals
             from ngsolve.comp import IntegrationRuleSpace
-            rule_ir = IntegrationRule(ET.TET, rule_order)
+            rule_ir = rule[ET.TET]
             points_space = IntegrationRuleSpace(mesh, order=rule_order // 2)
             if points_space.ndof != mesh.ne * len(rule_ir.points):  # pragma: no cover - NGSolve's convention
                 raise MechanicsError(f"IntegrationRuleSpace(order={rule_order // 2}) has {points_space.ndof} points "
@@ -602,7 +602,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
                    bulk_residual=bulk_residual, tangent_at_points=tangent_at_points,
                    displacement_form=displacement_form,
-                   surface_form=surface_form if surface_form is not None and (contact or volume) else None,
+                   surface_form=surface_form,
                    timings={"build": time.perf_counter() - t0})
 
 
@@ -620,9 +620,9 @@ def _positions_in(part, whole) -> np.ndarray:
     if np.any(np.diff(keys_w) <= 0):  # pragma: no cover - NGSolve's rows are sorted
         raise MechanicsError("the Newton matrix's column indices are not sorted")
     positions = np.searchsorted(keys_w, keys_p)
-    if np.any(positions >= len(keys_w)) or np.any(keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p):
-        raise MechanicsError(f"a matrix of {len(keys_p)} entries has "
-                             f"{int(np.sum(keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p))} outside "
+    outside = keys_w[np.minimum(positions, len(keys_w) - 1)] != keys_p  # (a key past the end misses too)
+    if outside.any():
+        raise MechanicsError(f"a matrix of {len(keys_p)} entries has {int(outside.sum())} outside "
                              f"the Newton matrix's pattern")
     return positions
 
