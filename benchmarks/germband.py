@@ -2,19 +2,21 @@
 band against the active extension, one curve per material and, for the neo-Hookean material, two
 with the tissue outside the band softer (mechanics.passive_stiffness r = 0.3 and 0.1: how much of
 the extension the surrounding tissue takes back), each run until its solver stops, and why it
-stopped (classified as in benchmarks/furrow.py); and the softest tissue's path on to alpha_z = 2, for
-the active extension at which the band itself doubles.
+stopped (classified as in benchmarks/furrow.py); the softest tissue's path on to alpha_z = 2, for
+the active extension at which the band itself doubles; and the default scene's own path (that tissue,
+alpha_z = 1.8 with det Fa = 1: the band doubled).
 
 Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced form, P2, one layer,
-vitelline contact and a hard yolk: the paper's constraints) ramped to alpha_z = 1.0 (the band's
-cells doubled along AP) with alpha_theta = -0.5 (halved across: det Fa = 1) in ``STEPS``
-increments. At every converged state: the posterior tip (its z in % egg length from the posterior
+vitelline contact and a hard yolk: the paper's constraints; the paper's uniform tissue unless the
+curve softens it) ramped to alpha_z = 1.0 (the band's cells doubled along AP) with alpha_theta =
+-0.5 (halved across: det Fa = 1) in ``STEPS`` increments, or further in increments of the same size. At every converged state: the posterior tip (its z in % egg length from the posterior
 pole and its shift in µm), the band's own elongation (its apical ventral midline's change of length)
 beside the elongation its active strain alone asks for (workbench.morphogenesis.band_elongation),
 min det F, the yolk pressure and the lowest eigenvalue of the constrained tangent
 (workbench.stability, mu h^2/E: > 0 stable).
 
-    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean, neo_hookean_passive_0.3, _0.1, _0.1_to_alpha_z_2
+    python benchmarks/germband.py [CURVE ...]     # svk, neo_hookean, neo_hookean_passive_0.3, _0.1, _0.1_to_alpha_z_2,
+                                                  # default_scene_alpha_z_1.8
     python benchmarks/germband.py --replay        # the tables from results/germband.json
 
 Prints one table per curve and a summary; writes benchmarks/results/germband.json (merged per curve).
@@ -35,8 +37,9 @@ SCENE = HERE.parent / "geometries" / "gbe_bean.toml"
 ALPHA_Z, ALPHA_THETA = 1.0, -0.5
 STEPS = 10
 # halving down to 1/64 of the path, as the furrow's curves
+# (and the paper's uniform tissue, which the scene itself no longer has)
 BASE = [f"amplitudes.alpha_z={ALPHA_Z}", f"amplitudes.alpha_theta={ALPHA_THETA}", f"mechanics.steps={STEPS}",
-        "mechanics.min_step=0.015625"]
+        "mechanics.min_step=0.015625", "mechanics.passive_stiffness=1"]
 # and what the tissue around the band takes back: the same neo-Hookean path with the tissue outside
 # the band softer (mechanics.passive_stiffness, E(x) = E (chi + r (1 - chi)))
 CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.material='neo_hookean'"],
@@ -46,6 +49,13 @@ CURVES = {"svk": ["mechanics.material='svk'"], "neo_hookean": ["mechanics.materi
 # to alpha_z = 2 (alpha_theta = -2/3: det Fa = 1 at the end), in load steps of the same size
 CURVES["neo_hookean_passive_0.1_to_alpha_z_2"] = CURVES["neo_hookean_passive_0.1"] + [
     "amplitudes.alpha_z=2.0", f"amplitudes.alpha_theta={-2 / 3!r}", f"mechanics.steps={2 * STEPS}"]
+# and the default scene's own path (geometries/gbe_bean.toml): the same soft tissue on to alpha_z =
+# 1.8 with alpha_theta = -alpha_z / (1 + alpha_z) (det Fa = 1 at every state), in load steps of the
+# same size
+DEFAULT_ALPHA_Z = 1.8
+CURVES[f"default_scene_alpha_z_{DEFAULT_ALPHA_Z:g}"] = CURVES["neo_hookean_passive_0.1"] + [
+    f"amplitudes.alpha_z={DEFAULT_ALPHA_Z!r}", f"amplitudes.alpha_theta={-DEFAULT_ALPHA_Z / (1 + DEFAULT_ALPHA_Z)!r}",
+    f"mechanics.steps={round(DEFAULT_ALPHA_Z * STEPS)}"]
 
 
 def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:

@@ -6,9 +6,9 @@ stiffness ramp, docs/theory.md §7). There Newton's update changes the contact s
 surface at once, the damping on the residual norm (mechanics.MAX_DAMPING halvings while |r| grows)
 accepts many short steps, and the first step takes two to three times the iterations of the others.
 
-Runs each morphogenesis scene's load path twice in one process, one after the other: with the
-damping (the default) and without it (the full Newton update always, ``MAX_DAMPING = 0``), and
-reports the Newton iterations of every step, the output the quadrature check follows (VFI depth, GBE
+Runs each morphogenesis scene's load path (the GBE's on the paper's uniform tissue: ``OVERRIDES``)
+twice in one process, one after the other: with the damping (the default) and without it (the
+full Newton update always, ``MAX_DAMPING = 0``), and reports the Newton iterations of every step, the output the quadrature check follows (VFI depth, GBE
 tip shift: the equilibria must agree), the load path's wall time and the residual norms of the first
 two steps. The undamped form is a measurement, not an option of the stage: the path's own cut-back
 (halving the load increment) is then its only globalization.
@@ -26,6 +26,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 SCENES = [ROOT / "geometries" / name for name in ("vfi_bean.toml", "vfi_bean_hard_yolk.toml", "gbe_bean.toml")]
+# the GBE as it was measured: the paper's uniform tissue at alpha_z = 1 in 10 steps (the scene's
+# defaults before its band was made to double; benchmarks/germband.py, curve neo_hookean, the same path)
+OVERRIDES = {"gbe_bean": ["mechanics.passive_stiffness=1", "amplitudes.alpha_z=1.0", "amplitudes.alpha_theta=-0.5",
+                          "mechanics.steps=10"]}
 VARIANTS = {"damped": None, "undamped": 0}  # None: the module's own MAX_DAMPING
 
 
@@ -57,11 +61,12 @@ def main() -> None:
     from workbench.scene import load_scene
     rows = []
     for path in SCENES:
-        scene = load_scene(path)
-        upstream = run_scene(load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]']),
+        overrides = OVERRIDES.get(path.stem, [])
+        scene = load_scene(path, overrides)
+        upstream = run_scene(load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]'] + overrides),
                              StageCache(), progress=False)
         for variant, damping in VARIANTS.items():
-            row = dict(run(scene, upstream, damping), variant=variant)
+            row = dict(run(scene, upstream, damping), variant=variant, overrides=overrides)
             rows.append(row)
             print(f"{scene.name} {variant}: {row['iterations']} its, {row['load_path_s']:.1f} s", flush=True)
     print(f"{'scene':>18} {'variant':>9} {'its':>4} {'first step':>10} {'other steps':>24} {'output':>24} "

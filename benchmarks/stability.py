@@ -22,9 +22,10 @@ PROGRESS = "--quiet" not in sys.argv
 GEOMETRIES = HERE.parent / "geometries"
 
 BASE = ["mechanics.steps=4"]
-# the GBE bean at the moderate amplitudes and the paper's SVK (the scene's defaults before issue #11)
+# the GBE bean at the moderate amplitudes, the paper's SVK and its uniform tissue (the scene's
+# defaults before issue #11)
 GBE_MODERATE = ["amplitudes.alpha_theta=-0.2", "amplitudes.alpha_z=0.25", "mechanics.material='svk'",
-                "mechanics.penalty=0.0"]
+                "mechanics.penalty=0.0", "mechanics.passive_stiffness=1"]
 # stress cases: the default min_step (1/256) allows 8 halvings of 25 Newton iterations each; 1/32
 # stops a case that cannot converge in minutes. The Newton budget stays at 25: the first increment
 # from the undeformed state needs 14 iterations even at alpha_ac = -0.004 (the contact set settles;

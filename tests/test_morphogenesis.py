@@ -764,21 +764,26 @@ def test_the_band_elongation_measures_length_along_the_midline():
 
 @pytest.mark.slow
 def test_the_default_gbe_scene_doubles_the_band():
-    """geometries/gbe_bean.toml (alpha_z = 1, alpha_theta = -0.5, neo-Hookean, contact, hard yolk):
-    reaches alpha_z = 1 with the published tip (benchmarks/results/germband.json, curve
-    neo_hookean, the same path) to 1e-5, the yolk volume held, no element near inverting and the
-    shell within the contact tolerance of the membrane (its raised penalty). ~3 min."""
+    """geometries/gbe_bean.toml (neo-Hookean, the tissue outside the band at 0.1 E, alpha_z = 1.8
+    with det Fa = 1, contact, hard yolk): the band's apical midline doubles (> 100 %), with the
+    published numbers (benchmarks/results/germband.json, curve default_scene_alpha_z_1.8, the same
+    path) to 1e-5, the yolk volume held, no element near inverting, the shell within the contact
+    tolerance of the membrane (its raised penalty) and every state stable. ~4 min."""
     import json
 
     from workbench.pipeline import StageCache, run_scene
+    from workbench.stability import constrained_eigenvalues
     scene = load_scene(GEOMETRIES / "gbe_bean.toml")
     res = run_scene(scene, cache=StageCache(), progress=False)
     summary = res.summary()
-    assert summary["completed"] and summary["steps"][-1]["amplitudes"]["alpha_z"] == 1.0
+    assert summary["completed"] and summary["steps"][-1]["amplitudes"]["alpha_z"] == 1.8
+    last = summary["steps"][-1]["amplitudes"]
+    assert (1 + last["alpha_z"]) * (1 + last["alpha_theta"]) == pytest.approx(1.0, rel=1e-12)
     published = json.loads((GEOMETRIES.parent / "benchmarks/results/germband.json").read_text())
-    (curve,) = [c for c in published["curves"] if c["curve"] == "neo_hookean"]
+    (curve,) = [c for c in published["curves"] if c["curve"] == "default_scene_alpha_z_1.8"]
     assert summary["posterior_tip_shift_um"] == pytest.approx(curve["rows"][-1]["tip_shift_um"], rel=1e-5)
     assert summary["band_elongation_percent"] == pytest.approx(curve["rows"][-1]["band_elongation_percent"], rel=1e-5)
+    assert summary["band_elongation_percent"] > 100.0
     # the band lengthens at every step, and by less than its cells ask for: the membrane, the yolk
     # and the tissue around it take part of it back
     steps = summary["steps"]
@@ -787,6 +792,7 @@ def test_the_default_gbe_scene_doubles_the_band():
     assert all(0 < s["band_elongation_percent"] < s["band_free_elongation_percent"] for s in steps[1:])
     assert summary["max_volume_rel_error"] < 1e-8 and summary["min_det_F"] > 0.5
     assert summary["max_penetration_um"] <= res.morphogenesis.problem.contact_tolerance
+    assert constrained_eigenvalues(res.morphogenesis.problem)["lowest"] > 0
     assert not res.morphogenesis.warnings()
 
 
