@@ -1,6 +1,7 @@
 """Mesh convergence of the morphogenesis outputs (issues 5, 11): the invagination depth of the
 default VFI load path (geometries/vfi_bean.toml, folded) and of the paper's hard-yolk path
-(vfi_bean_hard_yolk.toml), and the posterior tip of the default GBE path (gbe_bean.toml): on the
+(vfi_bean_hard_yolk.toml), and the band's elongation of the default GBE path (gbe_bean.toml, with
+its posterior tip beside it, ``also``): on the
 scene's mesh at P2, at P3 (p-refinement; on the scene's mesh unless P3 curving folds one of its
 elements, then on the finer mesh the mesher regenerates, mesh.curving = regenerate: the table
 gives the tetrahedra), at P3 with mesh.curving = local (only the folded elements made finer) and
@@ -25,7 +26,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 GEOMETRIES = HERE.parent / "geometries"
 QOI = {"vfi_bean": "invagination_depth_um", "vfi_bean_hard_yolk": "invagination_depth_um",
-       "gbe_bean": "posterior_tip_percent_el"}
+       "gbe_bean": "band_elongation_percent"}
+# recorded beside the quantity (``also``): where the GBE's posterior tip ends and how far it moved
+ALSO = {"gbe_bean": ("posterior_tip_shift_um", "posterior_tip_percent_el")}
 LEVELS = {"p2": ("P2, scene mesh", []),
           "p3": ("P3", ["order=3", "mechanics.order=3"]),
           # P3 where the folded elements are made finer only (not the whole mesh regenerated)
@@ -66,10 +69,13 @@ def main(names, levels, ngsolve_quadrature=False):
                    "ndof": s["ndof_mechanics"], "completed": s["completed"],
                    "newton": s["newton_iterations_total"], "qoi_name": QOI[name], "qoi": s.get(QOI[name]),
                    "max_volume_rel_error": s.get("max_volume_rel_error"), "min_det_F": s["min_det_F"],
-                   "quadrature_bonus": scene.mechanics.quadrature_bonus, "wall_s": time.perf_counter() - t0}
+                   "quadrature_bonus": scene.mechanics.quadrature_bonus, "wall_s": time.perf_counter() - t0,
+                   "also": {k: float(s[k]) for k in ALSO.get(name, ()) if s.get(k) is not None},
+                   "quadrature_check": s.get("quadrature_check")}
             rows.append(row)
             print(f"{name:18s} {label:40s} {row['ndof']:7d} {row['ne']:6d} {row['newton']:6d} {row['wall_s']:7.1f}  "
-                  f"{QOI[name]} = {row['qoi']:.5g}" + ("" if row["completed"] else "  (stopped early)"))
+                  f"{QOI[name]} = {row['qoi']:.5g}" + "".join(f", {k} = {v:.5g}" for k, v in row["also"].items())
+                  + ("" if row["completed"] else "  (stopped early)"))
             sys.stdout.flush()
     out = HERE / "results" / "morphogenesis_convergence.json"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -83,11 +89,14 @@ def main(names, levels, ngsolve_quadrature=False):
         for suffix in ("", NGSOLVE_QUADRATURE):
             base = [r for r in merged if r["scene"] == name and series(r["discretization"]) == suffix]
             refined = LEVELS["refined"][0] + suffix
-            ref = next((r["qoi"] for r in base if r["discretization"] == refined), None)
-            if ref is None:
+            ref_row = next((r for r in base if r["discretization"] == refined), None)
+            if ref_row is None:
                 continue
             for r in base:
-                r["rel_diff_to_refined"] = abs(r["qoi"] / ref - 1)
+                r["rel_diff_to_refined"] = abs(r["qoi"] / ref_row["qoi"] - 1)
+                if r.get("also") and ref_row.get("also"):
+                    r["also_rel_diff_to_refined"] = {k: abs(v / ref_row["also"][k] - 1) for k, v in r["also"].items()
+                                                     if k in ref_row["also"]}
             print(f"{name:18s} relative difference to the refined mesh{suffix}: "
                   + ", ".join(f"{r['discretization']} {r['rel_diff_to_refined']:.2e}" for r in base
                               if r["discretization"] != refined))

@@ -138,7 +138,8 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
     """README's accuracy table and docs/theory.md §7.7, read back from morphogenesis_convergence.json:
     the folded furrow at the scene's 14-point bulk quadrature converged to 5 % in the quadrature, in
     p and in h; with NGSolve's 4 points the P2 default a third too shallow and P3 / the refined
-    mesh short of the converged depth; the hard-yolk and GBE rows (NGSolve's rule) as published."""
+    mesh short of the converged depth; the hard-yolk rows (NGSolve's rule) as published; the doubled
+    GBE band converged to 5 % in p and in the quadrature (its refinement not run)."""
     rows = {(r["scene"], r["discretization"]): r for r in published("morphogenesis_convergence")}
     q = ", NGSolve's quadrature"
     scene = [rows[("vfi_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally",
@@ -170,9 +171,32 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
         assert line in theory, line
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714] and {r["quadrature_bonus"] for r in hard} == {0}
-    gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
-    assert [round(r["qoi"], 2) for r in gbe] == [5.50, 5.48, 5.48] and gbe[0]["rel_diff_to_refined"] < 0.005
-    assert "the tip is at 5.50 / 5.48 / 5.48 % EL at P2 / P3 / one refinement" in readme.replace("\n", " ")
+    # the doubled band (gbe_bean.toml): the band's elongation in p and in the quadrature, the tip beside it
+    gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally")]
+    assert all(r["completed"] for r in gbe) and [r["quadrature_bonus"] for r in gbe] == [0, 2, 0]
+    assert all(r["qoi_name"] == "band_elongation_percent" and r["qoi"] > 100 for r in gbe)
+    assert all(r["max_volume_rel_error"] < 1e-8 and r["min_det_F"] > 0.7 for r in gbe)  # the hard yolk held
+    assert gbe[2]["ndof"] == 46166 and ("gbe_bean", "P2, refined once") not in rows  # (README says it is not run)
+    band = [r["qoi"] for r in gbe]
+    shift = [r["also"]["posterior_tip_shift_um"] for r in gbe]
+    assert abs(band[2] / band[0] - 1) < 0.05 and abs(band[1] / band[0] - 1) < 0.05  # the issue's bar
+    check = gbe[0]["quadrature_check"]
+    assert check["output"] == "posterior_tip_shift_um" and check["value"] == pytest.approx(shift[0], rel=1e-12)
+    joined = " ".join(readme.split())
+    predicted = check["value"] + check["change"]
+
+    def further(value):  # how much further the tip moves than at P2, in %
+        return f"{100 * (value / shift[0] - 1):.1f} % further"
+    assert (f"Its check moves the tip shift from {shift[0]:.2f} to {predicted:.2f} µm ({further(predicted)}), and the "
+            f"whole path at 14 points gives {shift[1]:.2f} µm ({further(shift[1])}) and moves the band's elongation "
+            f"from {band[0]:.2f} % to {band[1]:.2f} % ({100 * (band[1] / band[0] - 1):.1f} %). At P3 (the folds made "
+            f"finer locally, 46 166 dofs) the band lengthens {band[2]:.2f} %, {100 * (band[2] / band[0] - 1):.1f} % "
+            f"more than at P2, and the tip shift is {shift[2]:.2f} µm ({100 * (1 - shift[2] / shift[0]):.1f} % less)"
+            ).replace("-", "−") in joined
+    assert (f"The doubled GBE band is converged with it ({band[0]:.2f} / {band[2]:.2f} % at P2 / P3, and "
+            f"{band[1]:.2f} % with 14 points)") in " ".join(theory.split())
+    assert (f"| `gbe_bean.toml` | 4 points | tip shift {shift[0]:.2f} → {predicted:.2f} µm ({further(predicted)}) | "
+            f"{shift[1]:.2f} µm ({further(shift[1])}) |").replace("-", "−") in theory
 
 
 @pytest.mark.slow
@@ -540,7 +564,8 @@ def test_newton_damping_finding():
         assert damped["iterations_per_step"][2:] == undamped["iterations_per_step"][2:]
         for r, label in ((damped, "halvings (the default)"), (undamped, "none")):
             its = r["iterations_per_step"]
-            assert (f"| `{scene}.toml` | {label} | {r['iterations']} | {its[0]} | {' '.join(map(str, its[1:]))} "
+            shown = f"`{scene}.toml`" + (" at r = 1, α_z = 1" if r["overrides"] else "")  # (the GBE's pinned path)
+            assert (f"| {shown} | {label} | {r['iterations']} | {its[0]} | {' '.join(map(str, its[1:]))} "
                     f"| {r['load_path_s']:.1f} |") in doc, (scene, label)
     for scene in scenes[:2]:
         assert by[(scene, "damped")]["iterations"] == _newton_row(scene, "closed_form")["iterations"]
@@ -668,6 +693,60 @@ def test_readme_doubled_band_numbers_are_the_benchmarks():
             f"{by[1.6]['band_elongation_percent']:.1f} % at α_z = 1.6, {last['band_elongation_percent']:.1f} % at 2 "
             f"({last['band_free_elongation_percent']:.1f} %) | completed, μ h²/E ≥ {lowest:.1e}".replace("e-0", "e-")
             .replace("(-", "(−") in theory)
+
+
+def test_readme_default_gbe_scene_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.4's default GBE scene, read back from germband.json (curve
+    default_scene_alpha_z_1.8, the scene's own path: tests/test_morphogenesis.py runs the scene
+    against it): the band doubles, det Fa = 1 at the end, every state stable, the tip over the pole;
+    and the iterations per load step README quotes for each tissue."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    theory = (ROOT / "docs/theory.md").read_text()
+    curve = _germband_curve("default_scene_alpha_z_1.8")
+    scene = load_scene(GEOMETRIES / "gbe_bean.toml")
+    bench = benchmark("germband")
+    # the curve is the scene's path: the same scene but for the benchmark's floor on the halvings,
+    # which this path never reaches (its smallest increment is above both floors)
+    rows = curve["rows"]
+    same_floor = [f"mechanics.min_step={scene.mechanics.min_step!r}"]
+    assert load_scene(GEOMETRIES / "gbe_bean.toml", bench.BASE + curve["overrides"] + same_floor) == scene
+    smallest = min(b["load"] - a["load"] for a, b in zip(rows, rows[1:]))
+    assert smallest > max(scene.mechanics.min_step, load_scene(GEOMETRIES / "gbe_bean.toml", bench.BASE).mechanics.min_step)
+    last, pole = rows[-1], min(rows, key=lambda r: r["tip_percent_el"])
+    assert curve["stopped"] == "completed" and (1 + last["alpha_z"]) * (1 + last["alpha_theta"]) == pytest.approx(1.0)
+    doubled = next(r for r in rows if r["band_elongation_percent"] > 100)
+    before = rows[rows.index(doubled) - 1]
+    lowest = min(r["lowest_h2_over_E"] for r in rows)
+    assert lowest > 0 and min(r["min_det_F"] for r in rows) >= 0.76
+    quoted = (f"The band lengthens {last['band_elongation_percent']:.1f} %, from {rows[0]['band_length_um']:.0f} to "
+              f"{last['band_length_um']:.0f} µm (its cells alone {last['band_free_elongation_percent']:.1f} %); it passes "
+              f"100 % at α_z = {doubled['alpha_z']:.2f} ({doubled['band_elongation_percent']:.1f} %). Its tip moves "
+              f"{-pole['tip_shift_um']:.1f} µm to the posterior pole ({pole['tip_percent_el']:.2f} % EL at α_z = "
+              f"{pole['alpha_z']:.2f}) and then over it, onto the dorsal side: its z ends at {last['tip_percent_el']:.1f} % EL, "
+              f"{-last['tip_shift_um']:.1f} µm ({-last['tip_shift_percent_el']:.1f} % EL) from where it started. Every "
+              f"state is stable (μ h²/E ≥ {lowest:.1e}), min det F stays at or above 0.76").replace("e-0", "e-")
+    assert quoted in readme
+    total = sum(r["newton_iterations"] for r in rows)
+    uniform = sum(r["newton_iterations"] for r in _germband_curve("neo_hookean")["rows"])
+    assert (f"The path takes {total} Newton iterations, {total / uniform:.1f}x the {uniform} of the uniform "
+            f"tissue's path to α_z = 1") in readme
+    assert (f"({pole['tip_percent_el']:.2f} % EL at α_z = {pole['alpha_z']:.2f}), then back to {last['tip_percent_el']:.2f} % EL "
+            f"({last['tip_shift_um']:.1f} µm) | {doubled['band_elongation_percent']:.1f} % at α_z = {doubled['alpha_z']:.2f}, "
+            f"{last['band_elongation_percent']:.1f} % at 1.8 ({last['band_free_elongation_percent']:.1f} %) | completed, "
+            f"μ h²/E ≥ {lowest:.1e} |").replace("e-0", "e-").replace("(-", "(−") in theory
+    assert (f"between α_z = {before['alpha_z']:.2f} ({before['band_elongation_percent']:.1f} %) and "
+            f"{doubled['alpha_z']:.2f} ({doubled['band_elongation_percent']:.1f} %)") in " ".join(theory.split())
+
+    def after_first(label):  # the range of Newton iterations over the load steps after the first
+        its = [r["newton_iterations"] for r in _germband_curve(label)["rows"][2:]]
+        return f"{min(its)} to {max(its)}"
+    assert (f"{after_first('neo_hookean')} at r = 1, {after_first('neo_hookean_passive_0.3')} at r = 0.3, "
+            f"{after_first('neo_hookean_passive_0.1')} at r = 0.1 (germband.json") in readme
+    performance = " ".join((ROOT / "docs/performance.md").read_text().split())
+    assert (f"{after_first('neo_hookean')} iterations at r = 1, {after_first('neo_hookean_passive_0.3')} at r = 0.3 "
+            f"and {after_first('neo_hookean_passive_0.1')} at r = 0.1") in performance
+    assert (f"The default scene takes {after_first('default_scene_alpha_z_1.8')} after its first, "
+            f"{sum(r['newton_iterations'] for r in rows)} in all") in performance
 
 
 @pytest.mark.slow
