@@ -9,8 +9,9 @@ alpha_z = 1.8 with det Fa = 1: the band doubled).
 Every curve is a load path on the GBE bean (geometries/gbe_bean.toml: reduced form, P2, one layer,
 vitelline contact and a hard yolk: the paper's constraints; the paper's uniform tissue unless the
 curve softens it) ramped to alpha_z = 1.0 (the band's cells doubled along AP) with alpha_theta =
--0.5 (halved across: det Fa = 1) in ``STEPS`` increments, or further in increments of the same size. At every converged state: the posterior tip (its z in % egg length from the posterior
-pole and its shift in µm), the band's own elongation (its apical ventral midline's change of length)
+-0.5 (halved across: det Fa = 1) in ``STEPS`` increments, or further in increments of the same
+size. At every converged state: the posterior tip (its z in % egg length from the posterior pole
+and its shift in µm), the band's own elongation (its apical ventral midline's change of length)
 beside the elongation its active strain alone asks for (workbench.morphogenesis.band_elongation),
 min det F, the yolk pressure and the lowest eigenvalue of the constrained tangent
 (workbench.stability, mu h^2/E: > 0 stable).
@@ -58,13 +59,25 @@ CURVES[f"default_scene_alpha_z_{DEFAULT_ALPHA_Z:g}"] = CURVES["neo_hookean_passi
     f"mechanics.steps={round(DEFAULT_ALPHA_Z * STEPS)}"]
 
 
+def curve_scene(overrides: list[str]):
+    """The scene a curve runs: gbe_bean.toml with ``BASE`` and the curve's ``overrides``, up to the
+    active strain (the benchmark traces the load path itself)."""
+    from workbench.scene import load_scene
+    return load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
+
+
+def stopped(rows: list[dict], error: str, scene) -> str:
+    """Why a curve of ``scene`` stopped (furrow.classify), from its first increment and its target."""
+    end = scene.active_targets()["alpha_z"]
+    return classify(rows, error, 1.0 / scene.mechanics.steps, name="alpha_z", end=end)
+
+
 def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
     from workbench import mechanics
     from workbench.morphogenesis import germ_band
     from workbench.pipeline import run_scene
-    from workbench.scene import load_scene
 
-    scene = load_scene(SCENE, ['needs=["thickness_potential", "frames", "active_strain"]'] + BASE + overrides)
+    scene = curve_scene(overrides)
     res = run_scene(scene, upstream_cache, progress=False)
     problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
                                       normal=res.frames.normal)
@@ -82,7 +95,7 @@ def run_curve(label: str, overrides: list[str], upstream_cache) -> dict:
             for s in steps]
     end = scene.active_targets()["alpha_z"]
     return {"curve": label, "overrides": overrides, "ndof": problem.fes.ndof, "rows": rows,
-            "stopped": classify(rows, reason, 1.0 / scene.mechanics.steps, name="alpha_z", end=end),
+            "stopped": stopped(rows, reason, scene),
             "error": reason, "wall_s": wall, "end_alpha_z": rows[-1]["alpha_z"], "target_alpha_z": end}
 
 
@@ -112,8 +125,7 @@ def main() -> None:
                                     "curves": list(curves.values())}, indent=1))
     if not names:
         for c in curves.values():
-            end = c.get("target_alpha_z", ALPHA_Z)
-            c["stopped"] = classify(c["rows"], c["error"], ALPHA_Z / (STEPS * end), name="alpha_z", end=end)
+            c["stopped"] = stopped(c["rows"], c["error"], curve_scene(c["overrides"]))
             print_curve(c)
         path.write_text(json.dumps({**stored, "curves": list(curves.values())}, indent=1))
     print(f"\n{'curve':>24} {'stopped':>52} {'alpha_z':>8} {'tip shift um':>12} {'%EL':>6} {'band %':>7} {'wall s':>7}")

@@ -8,9 +8,9 @@ accepts many short steps, and the first step takes two to three times the iterat
 
 Runs each morphogenesis scene's load path (the GBE's on the paper's uniform tissue: ``OVERRIDES``)
 twice in one process, one after the other: with the damping (the default) and without it (the
-full Newton update always, ``MAX_DAMPING = 0``), and reports the Newton iterations of every step, the output the quadrature check follows (VFI depth, GBE
-tip shift: the equilibria must agree), the load path's wall time and the residual norms of the first
-two steps. The undamped form is a measurement, not an option of the stage: the path's own cut-back
+full Newton update always, ``MAX_DAMPING = 0``), and reports the Newton iterations of every step,
+the output the quadrature check follows (VFI depth, GBE tip shift: the equilibria must agree), the
+load path's wall time and the residual norms of the first two steps. The undamped form is a measurement, not an option of the stage: the path's own cut-back
 (halving the load increment) is then its only globalization.
 Prints the table, writes benchmarks/results/newton_damping.json.
 
