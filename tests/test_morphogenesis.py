@@ -344,16 +344,64 @@ def test_no_point_beyond_the_membrane_by_more_than_the_tolerance(vfi_bean):
 
 def test_a_penetration_beyond_the_tolerance_is_warned(vfi_bean):
     """The run's warnings name the penetration and the penalty when the shell goes further beyond
-    the membrane than mechanics.contact_tolerance; at the scene's own tolerance (held, test above)
-    they say nothing of it."""
+    the membrane than mechanics.contact_tolerance at the contact's quadrature points (where the
+    penalty acts), and the vertices when it goes further between them only; at the scene's own
+    tolerance (held, test above) they say nothing of it. The surface goes furthest at its
+    vertices: the lattice's maximum is at least the quadrature points' (on this state 8.5 against
+    5.2 nm)."""
     import dataclasses
 
     m = vfi_bean.morphogenesis
     assert not any("vitelline membrane" in w for w in m.warnings())
     deepest = max(s["max_penetration_um"] for s in m.steps)
-    strict = dataclasses.replace(m, problem=dataclasses.replace(m.problem, contact_tolerance=deepest / 2))
-    (warning,) = [w for w in strict.warnings() if "vitelline membrane" in w]
-    assert f"{deepest:.3g} µm beyond" in warning and "raise mechanics.penalty" in warning
+    held = max(s["max_penetration_quadrature_um"] for s in m.steps)
+    assert deepest > 1.2 * held > 0, (deepest, held)
+
+    def warning_at(tolerance):
+        strict = dataclasses.replace(m, problem=dataclasses.replace(m.problem, contact_tolerance=tolerance))
+        (warning,) = [w for w in strict.warnings() if "vitelline membrane" in w]
+        return warning
+
+    at_points = warning_at(held / 2)
+    assert f"{held:.3g} µm beyond the vitelline membrane at the contact's quadrature points" in at_points
+    assert "raise mechanics.penalty" in at_points
+    between = warning_at((held + deepest) / 2)
+    assert f"{deepest:.3g} µm beyond the vitelline membrane between the contact's quadrature points" in between
+    assert "refine the mesh where it presses" in between and "raise mechanics.penalty" not in between
+
+
+def test_a_wide_contact_ramp_holds_the_tissue_inside_the_membrane_and_is_warned(vfi_bean):
+    """docs/theory.md §7.8: with the contact ramp r = mechanics.contact_ramp the membrane pushes
+    with penalty r/4 at zero gap, so the unloaded shell (load 0: no active strain) moves in until
+    that pressure has fallen to what the hard yolk holds: it rests about r inside the membrane. At
+    r = 0.05 h = 0.75 µm (the widest allowed) and 200 E/h, the pressure-weighted mean gap is
+    between -r and -r/2 (it is -r + s with penalty s^2 / (4 r) = p, s = 2 sqrt(r p / penalty):
+    under r/2 for contact pressures p < penalty r / 16 = 6 Pa), and the run's warnings say so,
+    naming the ramp; the scene's own 1e-4 h ramp presses the tissue a little into the membrane
+    instead (mean gap > 0, no such warning: the test above)."""
+    import dataclasses
+
+    from workbench.mechanics import LoadPath, build_problem, measure, newton
+
+    scene = vfi_bean.scene
+    h = scene.geometry.h
+    wide = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", f"mechanics.contact_ramp={0.05 * h!r}",
+                                                                 f"mechanics.penalty={200 * 100.0 / h!r}"])
+    m = vfi_bean.morphogenesis
+    problem = build_problem(m.problem.mesh, m.active, wide, targets=m.problem.targets, normal=m.problem.normal)
+    problem.set_load(0.0)
+    tol = wide.mechanics.newton_tol * wide.mechanics.E * problem.reference_volume
+    assert newton(problem, 25, tol).converged
+    record = measure(problem)
+    ramp = 0.05 * h
+    assert -ramp < record["contact_mean_gap_um"] < -ramp / 2, record["contact_mean_gap_um"]
+    assert record["max_penetration_um"] == 0.0
+    rested = dataclasses.replace(m, problem=problem, path=LoadPath(steps=[{**m.steps[0], **record}], states=[],
+                                                                     problem=problem))
+    (warning,) = [w for w in rested.warnings() if "inside the vitelline membrane" in w]
+    assert f"{-record['contact_mean_gap_um']:.3g} µm inside" in warning and "mechanics.contact_ramp (now 0.75 µm)" in warning
+    assert not any("inside the vitelline membrane" in w for w in m.warnings())
+    assert all(step["contact_mean_gap_um"] > 0 for step in m.steps[1:])
 
 
 def test_newton_converges_superlinearly_near_the_solution(vfi_bean):
@@ -398,6 +446,9 @@ def test_full_forms_need_the_electric_coordinates():
     ("mechanics.passive_stiffness=0", r"mechanics.passive_stiffness = 0"),
     ("mechanics.passive_stiffness=2", r"mechanics.passive_stiffness = 2"),
     ("amplitudes.alpha_ab=-1", r"amplitudes.alpha_ab = -1.*1 \+ alpha_ab must be > 0"),
+    ("mechanics.contact_ramp=-0.1", r"mechanics.contact_ramp = -0.1: must be a finite number >= 0"),
+    # h = 15 µm: at most 0.05 h = 0.75 µm
+    ("mechanics.contact_ramp=0.8", r"mechanics.contact_ramp = 0.8 µm: at most 0.05 h = 0.75 µm"),
 ])
 def test_bad_amplitudes_or_materials_fail_before_any_solve(override, match, monkeypatch):
     import workbench.meshing as meshing
@@ -408,6 +459,36 @@ def test_bad_amplitudes_or_materials_fail_before_any_solve(override, match, monk
     monkeypatch.setattr(meshing, "generate_mesh", no_meshing)
     with pytest.raises(SceneError, match=match):
         load_scene(GEOMETRIES / "vfi_bean.toml", [override])
+
+
+def test_the_contact_pressure_is_the_derivative_of_the_contact_energy():
+    """mechanics.contact_pressure is psi'(g) of contact_energy, by central differences of step
+    1e-4 ramp (psi is C^2, its third derivative bounded by penalty / (2 ramp): the difference's
+    error is below penalty ramp 1e-8, under the 1e-6 penalty ramp allowed), on both sides of the
+    ramp and inside it; zero inside the membrane beyond the ramp, penalty g far beyond it; no jump."""
+    from ngsolve import Parameter
+    from ngsolve.meshes import Make1DMesh
+
+    from workbench.mechanics import contact_energy, contact_pressure
+
+    mesh = Make1DMesh(1)
+    penalty, ramp = 1333.0, 0.075
+    gap = Parameter(0.0)
+    energy, pressure = contact_energy(gap, penalty, ramp), contact_pressure(gap, penalty, ramp)
+    step = 1e-4 * ramp
+
+    def at(cf, g):
+        gap.Set(g)
+        return cf(mesh(0.5))
+
+    for g in np.linspace(-3 * ramp, 3 * ramp, 61):
+        numeric = (at(energy, g + step) - at(energy, g - step)) / (2 * step)
+        assert at(pressure, g) == pytest.approx(numeric, abs=1e-6 * penalty * ramp), g
+    assert at(pressure, -1.01 * ramp) == 0.0
+    assert at(pressure, 5 * ramp) == pytest.approx(penalty * 5 * ramp)
+    assert at(pressure, 0.0) == pytest.approx(penalty * ramp / 4)  # the force at zero gap
+    for edge in (-ramp, ramp):  # the ramp's ends: no jump (psi'' <= penalty over the 2e-9 between)
+        assert at(pressure, edge - 1e-9) == pytest.approx(at(pressure, edge + 1e-9), abs=3e-9 * penalty)
 
 
 def test_gbe_amplitude_below_minus_one_is_refused():
@@ -709,13 +790,42 @@ def test_the_load_path_frames_show_the_section_asked_for(vfi_bean, tmp_path):
 
     m = vfi_bean.morphogenesis
     images = {}
-    for section in ("transverse", "sagittal"):
+    for section in ("transverse", "sagittal", "ventral"):
         images[section] = render_state(m, tmp_path / f"{section}.png", z_cut=vfi_bean.scene.active.center_z,
                                        section=section)
         assert images[section].std() > 5 and (tmp_path / f"{section}.png").stat().st_size > 10_000
-    assert np.abs(images["transverse"].astype(float) - images["sagittal"]).mean() > 5
+    for a, b in (("transverse", "sagittal"), ("transverse", "ventral"), ("sagittal", "ventral")):
+        assert images[a].shape != images[b].shape or np.abs(images[a].astype(float) - images[b]).mean() > 5, (a, b)
+    # the ventral view draws the region's outline in black: pixels no other colour of it has
+    # (the colour map's darkest green is (0, 69, 41); the axes' ticks and labels are few)
+    black = (images["ventral"][..., :3].max(axis=2) < 30).mean()
+    assert black > 2e-3, black
     with pytest.raises(ValueError, match="section = 'coronal'"):
         render_state(m, section="coronal")
+
+
+def test_the_ventral_view_outlines_the_region_before_and_now(vfi_bean):
+    """viz.draw_ventral's two outlines are the region's edge chi = 1/2 on the reference surface and
+    on the deformed one, which the tissue carries: under u = eps (0, 0, z) (a uniform stretch along
+    AP) the deformed outline's AP extent is (1 + eps) times the reference's, to round-off (the
+    contour's points are interpolated along the same sub-element edges in both, and u is linear);
+    its lift off the surface is radial only. A grid without the indicator is refused by name."""
+    from ngsolve import CF, z
+
+    from workbench.viz import _band_outline, draw_ventral, to_pyvista
+
+    m = vfi_bean.morphogenesis
+    eps = 0.3
+    grid = to_pyvista(m.problem.mesh, {"u": CF((0, 0, eps * z)), "indicator": m.active.indicator}, 1)
+    reference = _band_outline(grid.extract_surface(algorithm="dataset_surface"))
+    now = _band_outline(grid.warp_by_vector("u").extract_surface(algorithm="dataset_surface"))
+    assert reference is not None and now is not None and reference.n_points > 100
+    extent = np.ptp(reference.points[:, 2])
+    assert extent > 50, extent  # the VFI region is 200 µm long (Table 1): its edge spans it
+    assert np.ptp(now.points[:, 2]) == pytest.approx((1 + eps) * extent, rel=1e-9)
+    np.testing.assert_allclose(now.points[:, :2], reference.points[:, :2], rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="no point data \\['indicator'\\]"):
+        draw_ventral(to_pyvista(m.problem.mesh, {"u": CF((0, 0, 0))}, 0))
 
 
 def test_the_band_elongation_measures_length_along_the_midline():
@@ -768,7 +878,8 @@ def test_the_default_gbe_scene_doubles_the_band():
     with det Fa = 1, contact, hard yolk): the band's apical midline doubles (> 100 %), with the
     published numbers (benchmarks/results/germband.json, curve default_scene_alpha_z_1.8, the same
     path) to 1e-5, the yolk volume held, no element near inverting, the shell within the contact
-    tolerance of the membrane (its raised penalty) and every state stable. ~4 min."""
+    tolerance of the membrane where the penalty acts (its raised penalty) and every state stable.
+    ~4 min."""
     import json
 
     from workbench.pipeline import StageCache, run_scene
@@ -791,9 +902,14 @@ def test_the_default_gbe_scene_doubles_the_band():
     assert all(b > a for a, b in zip(grown, grown[1:]))
     assert all(0 < s["band_elongation_percent"] < s["band_free_elongation_percent"] for s in steps[1:])
     assert summary["max_volume_rel_error"] < 1e-8 and summary["min_det_F"] > 0.5
-    assert summary["max_penetration_um"] <= res.morphogenesis.problem.contact_tolerance
+    # the penalty holds the membrane where it acts, at the contact's quadrature points; at a few
+    # vertices near the band's posterior end the P2 surface bulges 0.77 µm beyond it (docs/theory.md
+    # §7.8), which the run warns of, and nothing else
+    tolerance = res.morphogenesis.problem.contact_tolerance
+    assert max(s["max_penetration_quadrature_um"] for s in steps) <= tolerance
     assert constrained_eigenvalues(res.morphogenesis.problem)["lowest"] > 0
-    assert not res.morphogenesis.warnings()
+    warnings = res.morphogenesis.warnings()
+    assert all("between the contact's quadrature points" in w for w in warnings), warnings
 
 
 @pytest.mark.slow

@@ -920,3 +920,41 @@ def test_solver_choice_cheap_rows(case):
     solution = thickness_potential(scene, mesh=mesh)
     assert solution.ndof == row["ndof"] and mesh.layers["median"] == pytest.approx(row["layers"], rel=1e-9)
     assert solution.capacitance == pytest.approx(row["capacitance_direct"], rel=1e-9)
+
+
+def test_the_contact_ramp_numbers_are_the_benchmarks():
+    """README's and docs/theory.md §7.8's contact-ramp table and penetrations, read back from
+    contact_ramp.json (benchmarks/contact_ramp.py: the default scenes' own paths, one process): a
+    wider ramp takes fewer iterations, the GBE's outputs unchanged to 4 digits, and the default
+    scenes' surfaces go further beyond the membrane at their vertices than at the quadrature
+    points."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    theory = (ROOT / "docs/theory.md").read_text()
+    rows = {(r["scene"], r["ramp_over_h"]): r for r in published("contact_ramp")["rows"]}
+    vfi, vfi_wide = rows[("vfi_bean", 1e-4)], rows[("vfi_bean", 1e-3)]
+    gbe, gbe_wide = rows[("gbe_bean", 1e-4)], rows[("gbe_bean", 1e-3)]
+    assert (f"1e-3 h takes {gbe_wide['iterations']} iterations instead of {gbe['iterations']} and "
+            f"{gbe_wide['load_path_s']:.0f} s instead of {gbe['load_path_s']:.1f} s") in readme
+    assert f"on the folded furrow {vfi_wide['iterations']} instead of {vfi['iterations']}" in readme
+    assert gbe_wide["band_elongation_percent"] == pytest.approx(gbe["band_elongation_percent"], rel=1e-4)
+    assert gbe_wide["posterior_tip_shift_um"] == pytest.approx(gbe["posterior_tip_shift_um"], rel=1e-3)
+    for scene in ("vfi_bean", "gbe_bean"):
+        its = [rows[(scene, r)]["iterations"] for r in (1e-4, 1e-3, 5e-3)]
+        assert its == sorted(its, reverse=True) and its[0] > its[-1], its
+    assert (f"the folded furrow by {1e3 * vfi['max_penetration_um']:.0f} nm "
+            f"({1e3 * vfi['max_penetration_quadrature_um']:.0f} nm at the quadrature points)") in readme
+    assert (f"the doubled germ band by up to {gbe['max_penetration_um']:.2f} µm at vertices near its posterior end "
+            f"({1e3 * gbe['max_penetration_quadrature_um']:.0f} nm at the quadrature points)") in readme
+    tolerance = 5e-3 * load_scene(GEOMETRIES / "gbe_bean.toml").geometry.h
+    for row in (vfi, gbe):
+        assert row["max_penetration_quadrature_um"] <= tolerance < row["max_penetration_um"]
+    for (scene, ramp), r in rows.items():
+        label = {"vfi_bean": "`vfi_bean.toml`", "gbe_bean": "`gbe_bean.toml`"}[scene]
+        first = f"| {label} | " if ramp == 1e-4 else "| | "
+        ramp_text = {1e-4: "1e-4 h (default)", 1e-3: "1e-3 h", 5e-3: "5e-3 h"}[ramp]
+        line = (f"{first}{ramp_text} | {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} |")
+        assert line in theory, line
+        pen = f"{1e3 * r['max_penetration_um']:.1f} nm" if scene == "vfi_bean" else f"{1e3 * r['max_penetration_um']:.0f} nm"
+        gap = f"{1e3 * r['contact_mean_gap_um']:+.1f}".replace("-", "−")  # (the docs' minus sign)
+        assert (f"{gap} nm | {pen} | "
+                f"{1e3 * r['max_penetration_quadrature_um']:.1f} nm |".replace("| 0.0 nm |", "| 0 |")) in theory, (scene, ramp)

@@ -67,7 +67,7 @@ def table(summary: dict) -> str:
     for key in ("ndof_mechanics", "completed", "final_load", "newton_iterations_total", "invagination_depth_um",
                 "invagination_depth_over_h", "posterior_tip_percent_el", "band_elongation_percent",
                 "band_free_elongation_percent", "yolk_pressure_Pa",
-                "max_volume_rel_error", "max_penetration_um", "min_det_F"):
+                "max_volume_rel_error", "max_penetration_um", "contact_mean_gap_um", "min_det_F"):
         if key in summary:
             rows.append((key, summary[key]))
     if "quadrature_check" in summary:
@@ -328,8 +328,10 @@ def write_morphogenesis(results, out: Path) -> list:
     for k in picks if scene.viz.png else []:
         m.problem.restore(states[k])
         png = out / f"{scene.name}_frame_{k:03d}.png"
-        # the furrow is seen in the cross-section, the germ band's extension along AP in the sagittal one
-        render_state(m, png, z_cut=z_cut, scale=scale, section="transverse" if scene.active.kind == "vfi" else "sagittal",
+        # the furrow is seen in the cross-section; the germ band from the ventral side, its outline at
+        # the start beside the tissue it is now (its extension is tangential: a section shows it as
+        # colour only)
+        render_state(m, png, z_cut=z_cut, scale=scale, section="transverse" if scene.active.kind == "vfi" else "ventral",
                      title=f"{scene.name}: load {states[k].load:.3f}{_frame_readout(records[k])}")
         written.append(png)
     m.problem.restore(states[-1])

@@ -56,7 +56,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["Problem", "State", "LoadPath", "NewtonResult", "build_problem", "solve_load_path", "newton",
            "load_state", "measure", "energy_density", "mixed_energy_density", "stress_pk1", "membrane_gap",
-           "contact_energy", "contact_measures", "enclosed_volume", "min_det", "elastic_energy",
+           "contact_energy", "contact_pressure", "contact_ramp", "contact_measures", "enclosed_volume", "min_det", "elastic_energy",
            "mean_displacement"]
 
 # extra quadrature order of the volume functional on the curved inner surface (measured on the bean,
@@ -66,9 +66,11 @@ VOLUME_BONUS_ORDER = 2
 # the contact pressures of the VFI scenes (benchmarks/stability.py sweeps 1 ... 1e4 E/h)
 DEFAULT_PENALTY = 100.0
 # allowed penetration in units of h: the default penalty's measured maximum is 2.3e-3 h (GBE
-# ellipsoid, at the edges of the contact zone), so 5e-3 h leaves a factor 2
+# ellipsoid, at the edges of the contact zone, at the contact's quadrature points), so 5e-3 h leaves
+# a factor 2
 DEFAULT_CONTACT_TOLERANCE = 5e-3
-# half-width of the contact stiffness ramp, in units of h (see contact_energy)
+# half-width of the contact stiffness ramp, in units of h (see contact_energy), where the scene does
+# not set mechanics.contact_ramp (the scene allows at most scene.MAX_CONTACT_RAMP h)
 CONTACT_RAMP = 1e-4
 # halvings of a Newton update while the residual norm grows
 MAX_DAMPING = 4
@@ -182,6 +184,13 @@ def contact_energy(gap, penalty: float, ramp: float):
     return IfPos(s, IfPos(s - 2 * ramp, quadratic, cubic), 0.0)
 
 
+def contact_pressure(gap, penalty: float, ramp: float):
+    """psi'(g) of :func:`contact_energy`: the membrane's pressure on the tissue (Pa)."""
+    from ngsolve import IfPos
+    s = gap + ramp
+    return IfPos(s, IfPos(s - 2 * ramp, penalty * (s - ramp), penalty * s * s / (4 * ramp)), 0.0)
+
+
 # ---------------------------------------------------------------------------------------------
 # the problem
 
@@ -240,6 +249,9 @@ class Problem:
     penalty: float
     contact_tolerance: float
     rotations: tuple = ()
+    # build_problem's ``rigid`` ('all': all six rigid modes held by multipliers), for a problem built
+    # again with another quadrature (:func:`quadrature_step`)
+    rigid: "str | None" = None
     poles: tuple = ()
     normal: "CoefficientFunction | None" = None  # n0 of the frames, for the tangential flow field
     yolk_compliance: "Any" = None  # the Parameter 1/K of a compressible yolk (0: hard)
@@ -556,9 +568,10 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     surface_terms_into = [f for f in (form if tangent_at_points is None else None, surface_form) if f is not None]
     penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
+    ramp = contact_ramp(spec, g)
     if contact:
         gap = membrane_gap(g, X, u)
-        contact_term = Variation(contact_energy(gap, penalty, CONTACT_RAMP * g.h).Compile() * ds(rx("outer")))
+        contact_term = Variation(contact_energy(gap, penalty, ramp).Compile() * ds(rx("outer")))
         for target in surface_terms_into:
             target += contact_term
     face_normal = specialcf.normal(3)
@@ -598,12 +611,17 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     return Problem(mesh=mesh, fes=fes, w=w, form=form, volume_form=volume_form, spec=spec, geometry=g,
                    active=active, targets=dict(targets), components=names, X=X, V0=V0,
                    reference_volume=reference_volume, has_volume=volume, has_contact=contact,
-                   penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations),
+                   penalty=penalty, contact_tolerance=tolerance, rotations=tuple(rotations), rigid=rigid,
                    poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
                    bulk_residual=bulk_residual, tangent_at_points=tangent_at_points,
                    displacement_form=displacement_form,
                    surface_form=surface_form,
                    timings={"build": time.perf_counter() - t0})
+
+
+def contact_ramp(spec: "MechanicsSpec", geometry: "Shell") -> float:
+    """The contact stiffness ramp's half-width in µm: mechanics.contact_ramp, or CONTACT_RAMP h."""
+    return spec.contact_ramp or CONTACT_RAMP * geometry.h
 
 
 def _positions_in(part, whole) -> np.ndarray:
@@ -644,23 +662,54 @@ def enclosed_volume(problem) -> float:
     return problem.volume_form.Energy(problem.w.vec)
 
 
+# the outer surface's penetration is sampled on this lattice of each triangle (its vertices, points on
+# its edges and inside it): the penalty acts at the surface's quadrature points, and the surface goes
+# furthest beyond the membrane between them, at the vertices (measured: 8.5 nm at the vertices
+# against 5.2 nm at the 6 points of the order-4 rule on the hard-yolk VFI bean, a lattice of 8 or 32
+# per edge finding no more than the vertices; 0.77 µm against 0.046 µm at a few vertices of the
+# default GBE's end state, docs/theory.md §7.8)
+PENETRATION_LATTICE = 4
+
+
+def _lattice_rule(n: int):
+    """The points (i/n, j/n), i + j <= n, of the reference triangle, as a rule (weights unused)."""
+    from ngsolve import IntegrationRule
+    points = [(i / n, j / n) for i in range(n + 1) for j in range(n + 1 - i)]
+    return IntegrationRule(points, [0.0] * len(points))
+
+
 def contact_measures(problem) -> dict:
-    """Max penetration beyond the membrane (µm, at the boundary quadrature points of the outer
-    surface), contact area (reference µm^2 where g > -tolerance) and its fraction."""
+    """Max penetration beyond the membrane (µm): on a lattice of each triangle of the outer surface,
+    its vertices included (PENETRATION_LATTICE), and at the contact term's quadrature points
+    (``max_penetration_quadrature_um``), with the number of triangles some lattice point of which
+    is beyond the tolerance; contact area (reference µm^2 where g > -tolerance) and its fraction;
+    the gap where the membrane pushes, weighted by its pressure (``contact_mean_gap_um``; < 0:
+    inside the membrane, about a ramp's width with a wide ``mechanics.contact_ramp``)."""
     from ngsolve import BND, CF, IfPos, Integrate, IntegrationRule, TRIG, ds
     from .potentials import rx
     gap = membrane_gap(problem.geometry, problem.X, problem.displacement).Compile()
     outer = problem.mesh.Boundaries(rx("outer"))
     mask = np.array(outer.Mask(), dtype=bool)
-    rule = IntegrationRule(TRIG, 2 * problem.spec.order)
-    values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))
     on_outer = mask[[el.index for el in problem.mesh.Elements(BND)]]
-    penetration = float(values[on_outer].max()) if on_outer.any() else 0.0
+    penetration = {}
+    # on the lattice (the surface's furthest points) and at the contact term's own quadrature points
+    # (order 2p, those NGSolve integrates it at: what the penalty holds)
+    for name, rule in (("lattice", _lattice_rule(PENETRATION_LATTICE)),
+                       ("quadrature", IntegrationRule(TRIG, 2 * problem.spec.order))):
+        values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))[on_outer]
+        penetration[name] = max(float(values.max()), 0.0) if values.size else 0.0
+        if name == "lattice":
+            beyond = int((values.max(axis=1) > problem.contact_tolerance).sum()) if values.size else 0
     tol = problem.contact_tolerance
     touching = Integrate(IfPos(gap + tol, 1.0, 0.0) * ds(definedon=outer), problem.mesh)
     total = Integrate(CF(1.0) * ds(definedon=outer), problem.mesh)
-    return {"max_penetration_um": max(penetration, 0.0), "contact_area_um2": touching,
-            "contact_fraction": touching / total}
+    pressure = contact_pressure(gap, problem.penalty, contact_ramp(problem.spec, problem.geometry))
+    force = Integrate(pressure * ds(definedon=outer), problem.mesh)
+    mean_gap = Integrate(pressure * gap * ds(definedon=outer), problem.mesh) / force if force > 0 else 0.0
+    return {"max_penetration_um": penetration["lattice"],
+            "max_penetration_quadrature_um": penetration["quadrature"],
+            "triangles_beyond_tolerance": beyond, "contact_area_um2": touching,
+            "contact_fraction": touching / total, "contact_mean_gap_um": mean_gap}
 
 
 def min_det(problem, cf=None) -> float:
@@ -906,7 +955,7 @@ def quadrature_step(problem, scene: Any, extra_order: int = 2) -> "Problem":
     spec = dataclasses.replace(problem.spec, quadrature_bonus=problem.spec.quadrature_bonus + extra_order)
     finer = build_problem(problem.mesh, problem.active, _WithMechanics(scene, spec),
                           targets=problem.targets, contact=problem.has_contact, volume=problem.has_volume,
-                          rigid="all" if len(problem.rotations) == len(RIGID_MODES) else None,
+                          rigid=problem.rigid,
                           normal=problem.normal)
     finer.yolk_compliance.Set(problem.yolk_compliance.Get())
     finer.w.vec.data = problem.w.vec

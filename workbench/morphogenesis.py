@@ -27,7 +27,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import MechanicsError, SceneError
-from .mechanics import State, build_problem, check_start, load_state, quadrature_step, solve_load_path
+from .mechanics import (State, build_problem, check_start, contact_ramp, load_state, quadrature_step,
+                        solve_load_path)
 from .sampling import evaluate_at
 from .scene import ACTIVE_AMPLITUDES
 
@@ -171,6 +172,8 @@ class Morphogenesis:
             out["yolk_pressure_Pa"] = last["yolk_pressure_Pa"]
         if self.problem.has_contact:
             out["max_penetration_um"] = max(s["max_penetration_um"] for s in steps)
+            out["contact_ramp_um"] = contact_ramp(self.problem.spec, self.problem.geometry)
+            out["contact_mean_gap_um"] = last["contact_mean_gap_um"]
         for key in ("invagination_depth_um", "invagination_depth_over_h", "posterior_tip_percent_el",
                     "posterior_tip_reference_percent_el", "posterior_tip_shift_um", "band_reference_length_um",
                     "band_length_um", "band_elongation_percent", "band_free_elongation_percent"):
@@ -190,10 +193,28 @@ class Morphogenesis:
                        "the result depends on the mesh there (refine it, or use the neo-Hookean material)")
         if self.problem.has_contact:
             deepest = max(s["max_penetration_um"] for s in self.steps)
-            if deepest > self.problem.contact_tolerance:
-                out.append(f"the shell goes {deepest:.3g} µm beyond the vitelline membrane, more than the allowed "
-                           f"{self.problem.contact_tolerance:.3g} µm (mechanics.contact_tolerance): raise "
+            held = max(s["max_penetration_quadrature_um"] for s in self.steps)
+            tolerance = self.problem.contact_tolerance
+            if held > tolerance:
+                out.append(f"the shell goes {held:.3g} µm beyond the vitelline membrane at the contact's quadrature "
+                           f"points, more than the allowed {tolerance:.3g} µm (mechanics.contact_tolerance): raise "
                            f"mechanics.penalty (now {self.problem.penalty:.4g} Pa/µm)")
+            elif deepest > tolerance:
+                # the penalty holds the points it acts at; the P2 surface bulges out between them
+                worst = max(self.steps, key=lambda s: s["max_penetration_um"])
+                out.append(f"the shell goes {deepest:.3g} µm beyond the vitelline membrane between the contact's "
+                           f"quadrature points (at the vertices of {worst['triangles_beyond_tolerance']} surface "
+                           f"triangles, at load {worst['load']:.3g}), more than the allowed {tolerance:.3g} µm "
+                           f"(mechanics.contact_tolerance); at the quadrature points, where the penalty acts, "
+                           f"{held:.3g} µm: refine the mesh where it presses (docs/theory.md §7.8)")
+            # the other side of the same tolerance: a wide contact ramp holds the tissue off the membrane
+            # (docs/theory.md §7.8)
+            inside = -min(s["contact_mean_gap_um"] for s in self.steps)
+            if inside > self.problem.contact_tolerance:
+                out.append(f"the tissue rests {inside:.3g} µm inside the vitelline membrane where it presses on it "
+                           f"(the pressure-weighted mean gap), more than the allowed {self.problem.contact_tolerance:.3g} µm "
+                           f"(mechanics.contact_tolerance): narrow mechanics.contact_ramp (now "
+                           f"{contact_ramp(self.problem.spec, self.problem.geometry):.3g} µm)")
         check = self.quadrature_check
         if check and abs(check["relative_change"]) > QUADRATURE_WARNING:
             extra = check["quadrature_bonus"] - self.problem.spec.quadrature_bonus  # (check_quadrature's extra_order)

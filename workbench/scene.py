@@ -417,13 +417,21 @@ def _shell_data(data: Any) -> Any:
     return data
 
 
+# the widest contact ramp a scene may ask for, in units of h: the tissue rests about a ramp's width
+# inside the membrane (docs/theory.md §7.8), and a twentieth of the thickness is no longer contact
+MAX_CONTACT_RAMP = 0.05
+
+
 @dataclass(frozen=True)
 class MechanicsSpec:
     """Nonlinear elasticity with F = Fm Fa (docs/theory.md §7, Eqs. 39-40). ``material`` svk (default,
     Table 1: E = 100 Pa, nu = 0.45) or neo_hookean; ``formulation`` displacement or mixed (u-p,
     Taylor-Hood: pressure one order lower, for nu -> 0.5). ``contact``: frictionless penalty
     contact of the outer surface with the vitelline membrane (the initial outer surface), ``penalty``
-    in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 5e-3 h).
+    in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 5e-3 h),
+    ``contact_ramp`` the half-width in µm over which the contact stiffness switches on (0: 1e-4 h;
+    docs/theory.md §7.8: a wider ramp takes fewer Newton iterations and holds the tissue about that
+    far inside the membrane).
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
     pressure); ``yolk_bulk_modulus`` K > 0 (Pa) makes the yolk compressible instead, with the
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
@@ -446,6 +454,7 @@ class MechanicsSpec:
     contact: bool = True
     penalty: float = 0.0
     contact_tolerance: float = 0.0
+    contact_ramp: float = 0.0
     volume: bool = True
     yolk_bulk_modulus: float = 0.0
     fix_rotation: str = "auto"
@@ -483,7 +492,7 @@ class MechanicsSpec:
         if isinstance(self.quadrature_bonus, bool) or not isinstance(self.quadrature_bonus, int) or not 0 <= self.quadrature_bonus <= 8:
             raise SceneError(f"mechanics.quadrature_bonus = {self.quadrature_bonus!r}: the extra quadrature order of "
                              "the bulk integrals must be an integer 0..8 (0: NGSolve's 2p - 2)")
-        for name in ("penalty", "contact_tolerance", "yolk_bulk_modulus"):
+        for name in ("penalty", "contact_tolerance", "contact_ramp", "yolk_bulk_modulus"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise SceneError(f"mechanics.{name} = {value!r}: must be a finite number >= 0 (0: the default)")
@@ -609,6 +618,10 @@ class Scene:
                              f"{self.kind} geometry {g} has none")
         if "active_strain" in self.needs:
             _check_active_amplitudes(self)
+        if self.mechanics.contact_ramp > MAX_CONTACT_RAMP * g.h:
+            raise SceneError(f"mechanics.contact_ramp = {self.mechanics.contact_ramp!r} µm: at most "
+                             f"{MAX_CONTACT_RAMP:g} h = {MAX_CONTACT_RAMP * g.h:g} µm (the tissue rests about "
+                             "that far inside the membrane: a cushion, not contact)")
         if not g.refinable and self.study.kind in ("h", "adaptive", "hp", "all"):
             raise SceneError(f"study.kind = {self.study.kind!r} refines the mesh, and Netgen cannot refine the "
                              f"meshes of {self.kind} geometry {g} (its STL geometry misplaces the new points); "

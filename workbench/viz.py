@@ -16,7 +16,7 @@ from .stages import POTENTIALS
 from .vtu import SampledGrid
 
 __all__ = ["render_shell", "sample_fields", "to_pyvista", "result_fields", "result_arrays", "result_grid", "write_vtu", "render", "render_isolines", "morphogenesis_fields",
-           "write_time_series", "render_state", "nice_range", "arrow_glyphs"]
+           "write_time_series", "render_state", "render_ventral", "draw_ventral", "nice_range", "arrow_glyphs"]
 
 
 def _pyvista():
@@ -266,6 +266,21 @@ SECTIONS = {
     "sagittal": {"normal": (0, 1, 0), "field": "u_z", "cmap": "coolwarm", "centred": True,
                  "view": (0.0, 1.0, 0.0), "label": "cut y = 0 µm (sagittal)"},
 }
+# the ventral view's outlines are lifted off the surface they lie on by this fraction of their
+# distance to the AP axis (about 1 µm on the bean: invisible at the picture's scale, enough for the
+# depth test not to hide them in the surface's own pixels)
+OUTLINE_LIFT = 0.012
+
+
+def _band_outline(surface, lift: float = OUTLINE_LIFT):
+    """The edge chi = 1/2 of the active region on ``surface`` (a pyvista surface with point data
+    "indicator"), moved outwards from the AP axis by ``lift`` of its radius; None where the region
+    has no edge on it."""
+    lines = surface.contour([0.5], scalars="indicator")
+    if lines.n_points == 0:
+        return None
+    lines.points[:, :2] *= 1.0 + lift
+    return lines
 
 
 def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, window_size=(1000, 800),
@@ -275,9 +290,13 @@ def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, wi
     by |u|; ``"sagittal"``: by the plane y = 0 through the ventral and dorsal midlines, seen along
     -y with AP (z) across the picture, coloured by the AP displacement u_z (the germ band's
     extension: its anterior part moves to +z, its posterior tip to -z). The ventral side (-x) is
-    up in both. Returns the image; writes ``path`` if given."""
-    if section not in SECTIONS:
-        raise ValueError(f"section = {section!r}: {' or '.join(repr(k) for k in SECTIONS)}")
+    up in both. ``"ventral"``: no cut, the shell seen from the ventral side with the active
+    region's outline before and now (:func:`draw_ventral`). Returns the image; writes ``path`` if
+    given."""
+    if section not in SECTIONS and section != "ventral":
+        raise ValueError(f"section = {section!r}: {' or '.join(repr(k) for k in (*SECTIONS, 'ventral'))}")
+    if section == "ventral":
+        return render_ventral(result, path, subdivision, window_size, title, scale)
     spec = SECTIONS[section]
     pv = _pyvista()
     grid = to_pyvista(result.problem.mesh, {"u": result.problem.displacement}, subdivision)
@@ -303,6 +322,48 @@ def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, wi
     _axes(plotter)
     plotter.view_vector(spec["view"], viewup=(-1, 0, 0))
     plotter.camera.zoom(0.85)  # the ventral side (up) clear of the title and the frame's edge
+    image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
+    plotter.close()
+    return image
+
+
+def render_ventral(result, path=None, subdivision: int = 1, window_size=(1000, 800), title: str | None = None,
+                   scale: float = 1.0):
+    """The state of a :class:`~workbench.morphogenesis.Morphogenesis` seen from the ventral side:
+    :func:`draw_ventral` of its displacement and active-region indicator."""
+    problem = result.problem
+    grid = to_pyvista(problem.mesh, {"u": problem.displacement, "indicator": result.active.indicator}, subdivision)
+    return draw_ventral(grid, path, window_size, title, scale)
+
+
+def draw_ventral(grid, path=None, window_size=(1000, 800), title: str | None = None, scale: float = 1.0):
+    """The deformed shell (``grid``: point data "u" and "indicator", as in the load path's VTU
+    files; displacement x ``scale``) seen from the ventral side (along +x), anterior (+z) to the
+    left, coloured by the active region's indicator chi, which the tissue carries with it: the
+    band (or the furrow's region) where it is now. The black line is the region's edge chi = 1/2
+    in the reference configuration, where it started; the white one, its edge now. A germ band
+    that extends along AP and narrows across is seen longer and thinner than its black outline.
+    Returns the image; writes ``path`` if given."""
+    pv = _pyvista()
+    missing = [name for name in ("u", "indicator") if name not in grid.point_data]
+    if missing:
+        raise ValueError(f"the grid has no point data {missing}: it has {sorted(grid.point_data)}")
+    reference = grid.extract_surface(algorithm="dataset_surface")
+    surface = grid.warp_by_vector("u", factor=scale).extract_surface(algorithm="dataset_surface")
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    plotter.set_background("white")
+    plotter.add_mesh(surface, scalars="indicator", cmap="YlGn", clim=(0.0, 1.0),
+                     scalar_bar_args={"title": "chi (active region)", "color": "black", "fmt": "%.1f"})
+    for outline, colour in ((_band_outline(reference), "black"), (_band_outline(surface), "white")):
+        if outline is not None:
+            plotter.add_mesh(outline, color=colour, line_width=4, render_lines_as_tubes=True)
+    label = (f"displacement x{scale:g}, ventral view (anterior left); "
+             "black: the region's edge at the start, white: now")
+    plotter.add_text((title + "\n" if title else "") + label, font_size=10, color="black")
+    _axes(plotter)
+    # from -x (the ventral side), y down so that +z (anterior) is on the left
+    plotter.view_vector((-1.0, 0.0, 0.0), viewup=(0.0, -1.0, 0.0))
+    plotter.camera.zoom(1.15)  # the egg across the picture, its axes inside it
     image = plotter.screenshot(str(path) if path is not None else None, return_img=True)
     plotter.close()
     return image
