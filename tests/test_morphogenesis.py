@@ -389,10 +389,13 @@ def test_a_wide_contact_ramp_holds_the_tissue_inside_the_membrane_and_is_warned(
                                                                  f"mechanics.penalty={200 * 100.0 / h!r}"])
     m = vfi_bean.morphogenesis
     problem = build_problem(m.problem.mesh, m.active, wide, targets=m.problem.targets, normal=m.problem.normal)
-    problem.set_load(0.0)
     tol = wide.mechanics.newton_tol * wide.mechanics.E * problem.reference_volume
-    assert newton(problem, 25, tol).converged
-    record = measure(problem)
+    try:
+        problem.set_load(0.0)  # (the active strain is the fixture's: its amplitudes are put back below)
+        assert newton(problem, 25, tol).converged
+        record = measure(problem)
+    finally:
+        m.problem.restore(m.states[-1])
     ramp = 0.05 * h
     assert -ramp < record["contact_mean_gap_um"] < -ramp / 2, record["contact_mean_gap_um"]
     assert record["max_penetration_um"] == 0.0
