@@ -17,9 +17,12 @@ wall time, the scene's outputs, the penetration, the mean gap in contact, min de
 volume error. The penetration is the surface's furthest (its vertices included) and, beside it,
 at the contact's quadrature points, where the penalty acts (docs/theory.md §7.8).
 
-    python benchmarks/contact_ramp.py [SCENE ...] [--ramps 1e-4,1e-3,5e-3] [--threads N]
+    python benchmarks/contact_ramp.py [SCENE ...] [--ramps 1e-4,1e-3,5e-3] [--threads N] [--contact-rule vertices]
 
-Prints a table and writes benchmarks/results/contact_ramp.json (rows merged by scene and ramp).
+Prints a table and writes benchmarks/results/contact_ramp.json (rows merged by scene, ramp and contact rule).
+``--contact-rule vertices`` integrates the contact term with a rule that has the triangles' vertices
+among its points (mechanics.CONTACT_RULE): a measurement of the fix for the surface bulging beyond
+the membrane between the default rule's points.
 """
 from __future__ import annotations
 
@@ -39,7 +42,7 @@ OUTPUTS = {"vfi": ("invagination_depth_um",),
            "gbe": ("band_elongation_percent", "posterior_tip_shift_um", "posterior_tip_percent_el")}
 
 
-def run(path: Path, ramp_over_h: float, upstream) -> dict:
+def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss") -> dict:
     from workbench import mechanics
     from workbench.errors import MechanicsError
     from workbench.morphogenesis import germ_band, invagination_depth
@@ -47,19 +50,23 @@ def run(path: Path, ramp_over_h: float, upstream) -> dict:
 
     h = load_scene(path).geometry.h
     scene = load_scene(path, [f"mechanics.contact_ramp={ramp_over_h * h!r}"])
-    problem = mechanics.build_problem(upstream.mesh.mesh, upstream.active, scene,
-                                      targets=scene.active_targets(), normal=upstream.frames.normal)
     measure = invagination_depth if scene.active.kind == "vfi" else germ_band
-    t0 = time.perf_counter()
-    error = None
+    default, mechanics.CONTACT_RULE = mechanics.CONTACT_RULE, rule
     try:
-        steps = mechanics.solve_load_path(problem, progress=False).steps
-    except MechanicsError as exc:
-        steps, error = exc.history, str(exc)
-    wall = time.perf_counter() - t0
+        problem = mechanics.build_problem(upstream.mesh.mesh, upstream.active, scene,
+                                          targets=scene.active_targets(), normal=upstream.frames.normal)
+        t0 = time.perf_counter()
+        error = None
+        try:
+            steps = mechanics.solve_load_path(problem, progress=False).steps
+        except MechanicsError as exc:
+            steps, error = exc.history, str(exc)
+        wall = time.perf_counter() - t0
+    finally:
+        mechanics.CONTACT_RULE = default
     end = steps[-1]
     outputs = measure(problem, scene)
-    row = {"scene": scene.name, "ramp_over_h": ramp_over_h, "ramp_um": ramp_over_h * h,
+    row = {"scene": scene.name, "ramp_over_h": ramp_over_h, "contact_rule": rule, "ramp_um": ramp_over_h * h,
            "ndof": problem.fes.ndof, "load": end["load"], "error": error,
            "iterations": sum(s["newton_iterations"] for s in steps[1:]),
            "iterations_per_step": [s["newton_iterations"] for s in steps[1:]],
@@ -74,7 +81,12 @@ def run(path: Path, ramp_over_h: float, upstream) -> dict:
     return row
 
 
-def main(names, ramps, threads: int) -> None:
+def key(row) -> tuple:
+    """A row's identity: scene, ramp, contact rule (rows before the rule was recorded: gauss)."""
+    return row["scene"], row["ramp_over_h"], row.get("contact_rule", "gauss")
+
+
+def main(names, ramps, threads: int, rule: str = "gauss") -> None:
     import ngsolve
 
     from workbench.pipeline import StageCache, run_scene
@@ -88,10 +100,10 @@ def main(names, ramps, threads: int) -> None:
         upstream = run_scene(load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]']),
                              StageCache(), progress=False)
         for ramp in ramps:
-            row = run(path, ramp, upstream)
+            row = run(path, ramp, upstream, rule)
             rows.append(row)
             shown = ", ".join(f"{k} {row[k]:.4g}" for k in OUTPUTS["vfi" if name.startswith("vfi") else "gbe"])
-            print(f"{name} ramp {ramp:g} h: {row['iterations']} its, {row['cutbacks']} cut-backs, "
+            print(f"{name} ramp {ramp:g} h, contact rule {rule}: {row['iterations']} its, {row['cutbacks']} cut-backs, "
                   f"{row['load_path_s']:.1f} s, {shown}", flush=True)
     print(f"\n{'scene':>10} {'ramp/h':>7} {'nm':>6} {'its':>4} {'cut':>3} {'path s':>7} {'mean gap nm':>11} "
           f"{'pen. nm':>8} {'at q.p.':>8} {'min detF':>8}  outputs")
@@ -101,8 +113,8 @@ def main(names, ramps, threads: int) -> None:
               f"{r['cutbacks']:>3} {r['load_path_s']:>7.1f} {1e3 * r['contact_mean_gap_um']:>11.1f} "
               f"{1e3 * r['max_penetration_um']:>8.1f} {1e3 * r['max_penetration_quadrature_um']:>8.1f} "
               f"{r['min_det_F']:>8.4f}  {outs}")
-    keys = {(r["scene"], r["ramp_over_h"]) for r in rows}
-    merged = [r for r in old if (r["scene"], r["ramp_over_h"]) not in keys] + rows
+    keys = {key(r) for r in rows}
+    merged = [r for r in old if key(r) not in keys] + rows
     RESULTS.mkdir(exist_ok=True)
     OUTPUT.write_text(json.dumps({"benchmark": "contact_ramp", "machine": platform.node(), "threads": threads,
                                   "rows": merged}, indent=1))
@@ -115,5 +127,7 @@ if __name__ == "__main__":
     parser.add_argument("--ramps", default=",".join(f"{r:g}" for r in RAMPS_OVER_H),
                         help="ramp half-widths in units of h, comma-separated")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--contact-rule", default="gauss", choices=("gauss", "vertices"),
+                        help="the contact term's rule (mechanics.CONTACT_RULE)")
     args = parser.parse_args()
-    main(args.scenes, [float(r) for r in args.ramps.split(",")], args.threads)
+    main(args.scenes, [float(r) for r in args.ramps.split(",")], args.threads, args.contact_rule)

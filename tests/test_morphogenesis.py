@@ -494,6 +494,27 @@ def test_the_contact_pressure_is_the_derivative_of_the_contact_energy():
         assert at(pressure, edge - 1e-9) == pytest.approx(at(pressure, edge + 1e-9), abs=3e-9 * penalty)
 
 
+def test_the_vertex_contact_rule_is_exact_to_degree_three_and_holds_the_vertices(monkeypatch):
+    """mechanics.contact_rule with CONTACT_RULE = "vertices": the triangle's three vertices among its
+    points, positive weights, and every monomial x^a y^b of degree <= 3 integrated exactly over the
+    reference triangle (a! b! / (a + b + 2)!); the default ("gauss") is NGSolve's order-2p rule."""
+    from ngsolve import TRIG, IntegrationRule
+
+    from workbench import mechanics
+
+    assert len(mechanics.contact_rule(2).points) == len(IntegrationRule(TRIG, 4).points)
+    monkeypatch.setattr(mechanics, "CONTACT_RULE", "vertices")
+    rule = mechanics.contact_rule(2)
+    points = [tuple(round(c, 12) for c in p[:2]) for p in rule.points]
+    assert {(0, 0), (1, 0), (0, 1)} <= set(points)
+    assert min(rule.weights) > 0
+    for a in range(4):
+        for b in range(4 - a):
+            exact = math.factorial(a) * math.factorial(b) / math.factorial(a + b + 2)
+            value = sum(w * p[0] ** a * p[1] ** b for p, w in zip(points, rule.weights))
+            assert value == pytest.approx(exact, rel=1e-13), (a, b)
+
+
 def test_gbe_amplitude_below_minus_one_is_refused():
     with pytest.raises(SceneError, match="alpha_z = -1.5"):
         load_scene(GEOMETRIES / "gbe_bean.toml", ["amplitudes.alpha_z=-1.5"])

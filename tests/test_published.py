@@ -930,7 +930,8 @@ def test_the_contact_ramp_numbers_are_the_benchmarks():
     points."""
     readme = " ".join((ROOT / "README.md").read_text().split())
     theory = (ROOT / "docs/theory.md").read_text()
-    rows = {(r["scene"], r["ramp_over_h"]): r for r in published("contact_ramp")["rows"]}
+    rows = {(r["scene"], r["ramp_over_h"]): r for r in published("contact_ramp")["rows"]
+            if r.get("contact_rule", "gauss") == "gauss"}
     vfi, vfi_wide = rows[("vfi_bean", 1e-4)], rows[("vfi_bean", 1e-3)]
     gbe, gbe_wide = rows[("gbe_bean", 1e-4)], rows[("gbe_bean", 1e-3)]
     assert (f"1e-3 h takes {gbe_wide['iterations']} iterations instead of {gbe['iterations']} and "
@@ -958,3 +959,15 @@ def test_the_contact_ramp_numbers_are_the_benchmarks():
         gap = f"{1e3 * r['contact_mean_gap_um']:+.1f}".replace("-", "−")  # (the docs' minus sign)
         assert (f"{gap} nm | {pen} | "
                 f"{1e3 * r['max_penetration_quadrature_um']:.1f} nm |".replace("| 0.0 nm |", "| 0 |")) in theory, (scene, ramp)
+    # the vertex rule's rows: its own points held closer, the surface between them further out
+    for r in published("contact_ramp")["rows"]:
+        if r.get("contact_rule") != "vertices":
+            continue
+        base = rows[(r["scene"], r["ramp_over_h"])]
+        assert r["max_penetration_quadrature_um"] < base["max_penetration_quadrature_um"]
+        assert r["max_penetration_um"] > base["max_penetration_um"] and r["iterations"] > base["iterations"]
+        label = {"vfi_bean": "`vfi_bean.toml`", "gbe_bean": "`gbe_bean.toml`"}[r["scene"]]
+        pen = (f"{1e3 * r['max_penetration_um']:.1f} nm" if r["scene"] == "vfi_bean"
+               else f"{1e3 * r['max_penetration_um']:.0f} nm")
+        line = (f"| {label} | {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} | ")
+        assert line in theory and f"| {1e3 * r['max_penetration_quadrature_um']:.1f} nm | {pen} |" in theory, r["scene"]

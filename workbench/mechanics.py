@@ -72,6 +72,12 @@ DEFAULT_CONTACT_TOLERANCE = 5e-3
 # half-width of the contact stiffness ramp, in units of h (see contact_energy), where the scene does
 # not set mechanics.contact_ramp (the scene allows at most scene.MAX_CONTACT_RAMP h)
 CONTACT_RAMP = 1e-4
+# where the contact term is integrated on the outer surface's triangles: "gauss", NGSolve's rule of
+# order 2p (6 interior points at P2), or "vertices", the 7-point rule of degree 3 with the vertices,
+# the edge midpoints and the centroid among its points (positive weights), so that the penalty also
+# holds the vertices, where the P2 surface otherwise bulges out (docs/theory.md §7.8;
+# benchmarks/contact_ramp.py --contact-rule measures it)
+CONTACT_RULE = "gauss"
 # halvings of a Newton update while the residual norm grows
 MAX_DAMPING = 4
 # the speed choices of the Newton iteration (module docstring), switchable so that
@@ -571,7 +577,8 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     ramp = contact_ramp(spec, g)
     if contact:
         gap = membrane_gap(g, X, u)
-        contact_term = Variation(contact_energy(gap, penalty, ramp).Compile() * ds(rx("outer")))
+        where = ds(rx("outer")) if CONTACT_RULE == "gauss" else ds(rx("outer"), intrules={ET.TRIG: contact_rule(spec.order)})
+        contact_term = Variation(contact_energy(gap, penalty, ramp).Compile() * where)
         for target in surface_terms_into:
             target += contact_term
     face_normal = specialcf.normal(3)
@@ -671,6 +678,19 @@ def enclosed_volume(problem) -> float:
 PENETRATION_LATTICE = 4
 
 
+def contact_rule(order: int):
+    """The integration rule of the contact term on a triangle of the outer surface (CONTACT_RULE)."""
+    from ngsolve import TRIG, IntegrationRule
+    if CONTACT_RULE == "gauss":
+        return IntegrationRule(TRIG, 2 * order)
+    if CONTACT_RULE != "vertices":  # pragma: no cover - a module switch
+        raise ValueError(f"CONTACT_RULE = {CONTACT_RULE!r}: 'gauss' or 'vertices'")
+    # exact to degree 3 on the reference triangle (area 1/2): vertices 1/40, edge midpoints 1/15,
+    # centroid 9/40
+    points = [(0, 0), (1, 0), (0, 1), (0.5, 0), (0.5, 0.5), (0, 0.5), (1 / 3, 1 / 3)]
+    return IntegrationRule(points, [1 / 40] * 3 + [1 / 15] * 3 + [9 / 40])
+
+
 def _lattice_rule(n: int):
     """The points (i/n, j/n), i + j <= n, of the reference triangle, as a rule (weights unused)."""
     from ngsolve import IntegrationRule
@@ -685,7 +705,7 @@ def contact_measures(problem) -> dict:
     is beyond the tolerance; contact area (reference µm^2 where g > -tolerance) and its fraction;
     the gap where the membrane pushes, weighted by its pressure (``contact_mean_gap_um``; < 0:
     inside the membrane, about a ramp's width with a wide ``mechanics.contact_ramp``)."""
-    from ngsolve import BND, CF, IfPos, Integrate, IntegrationRule, TRIG, ds
+    from ngsolve import BND, CF, IfPos, Integrate, ds
     from .potentials import rx
     gap = membrane_gap(problem.geometry, problem.X, problem.displacement).Compile()
     outer = problem.mesh.Boundaries(rx("outer"))
@@ -693,9 +713,8 @@ def contact_measures(problem) -> dict:
     on_outer = mask[[el.index for el in problem.mesh.Elements(BND)]]
     penetration = {}
     # on the lattice (the surface's furthest points) and at the contact term's own quadrature points
-    # (order 2p, those NGSolve integrates it at: what the penalty holds)
-    for name, rule in (("lattice", _lattice_rule(PENETRATION_LATTICE)),
-                       ("quadrature", IntegrationRule(TRIG, 2 * problem.spec.order))):
+    # (contact_rule: what the penalty holds)
+    for name, rule in (("lattice", _lattice_rule(PENETRATION_LATTICE)), ("quadrature", contact_rule(problem.spec.order))):
         values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))[on_outer]
         penetration[name] = max(float(values.max()), 0.0) if values.size else 0.0
         if name == "lattice":
