@@ -711,23 +711,24 @@ def contact_measures(problem) -> dict:
     outer = problem.mesh.Boundaries(rx("outer"))
     mask = np.array(outer.Mask(), dtype=bool)
     on_outer = mask[[el.index for el in problem.mesh.Elements(BND)]]
-    penetration = {}
+    tol = problem.contact_tolerance
+
+    def furthest(rule):  # the largest gap per outer triangle at the rule's points
+        values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))[on_outer]
+        return values.max(axis=1) if values.size else np.zeros(1)
+
     # on the lattice (the surface's furthest points) and at the contact term's own quadrature points
     # (contact_rule: what the penalty holds)
-    for name, rule in (("lattice", _lattice_rule(PENETRATION_LATTICE)), ("quadrature", contact_rule(problem.spec.order))):
-        values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))[on_outer]
-        penetration[name] = max(float(values.max()), 0.0) if values.size else 0.0
-        if name == "lattice":
-            beyond = int((values.max(axis=1) > problem.contact_tolerance).sum()) if values.size else 0
-    tol = problem.contact_tolerance
+    lattice = furthest(_lattice_rule(PENETRATION_LATTICE))
+    quadrature = furthest(contact_rule(problem.spec.order))
     touching = Integrate(IfPos(gap + tol, 1.0, 0.0) * ds(definedon=outer), problem.mesh)
     total = Integrate(CF(1.0) * ds(definedon=outer), problem.mesh)
     pressure = contact_pressure(gap, problem.penalty, contact_ramp(problem.spec, problem.geometry))
     force = Integrate(pressure * ds(definedon=outer), problem.mesh)
     mean_gap = Integrate(pressure * gap * ds(definedon=outer), problem.mesh) / force if force > 0 else 0.0
-    return {"max_penetration_um": penetration["lattice"],
-            "max_penetration_quadrature_um": penetration["quadrature"],
-            "triangles_beyond_tolerance": beyond, "contact_area_um2": touching,
+    return {"max_penetration_um": max(float(lattice.max()), 0.0),
+            "max_penetration_quadrature_um": max(float(quadrature.max()), 0.0),
+            "triangles_beyond_tolerance": int((lattice > tol).sum()), "contact_area_um2": touching,
             "contact_fraction": touching / total, "contact_mean_gap_um": mean_gap}
 
 

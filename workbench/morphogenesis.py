@@ -210,9 +210,9 @@ class Morphogenesis:
             # the other side of the same tolerance: a wide contact ramp holds the tissue off the membrane
             # (docs/theory.md §7.8)
             inside = -min(s["contact_mean_gap_um"] for s in self.steps)
-            if inside > self.problem.contact_tolerance:
+            if inside > tolerance:
                 out.append(f"the tissue rests {inside:.3g} µm inside the vitelline membrane where it presses on it "
-                           f"(the pressure-weighted mean gap), more than the allowed {self.problem.contact_tolerance:.3g} µm "
+                           f"(the pressure-weighted mean gap), more than the allowed {tolerance:.3g} µm "
                            f"(mechanics.contact_tolerance): narrow mechanics.contact_ramp (now "
                            f"{contact_ramp(self.problem.spec, self.problem.geometry):.3g} µm)")
         check = self.quadrature_check

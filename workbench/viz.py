@@ -293,10 +293,10 @@ def render_state(result, path=None, z_cut: float = 0.0, subdivision: int = 1, wi
     up in both. ``"ventral"``: no cut, the shell seen from the ventral side with the active
     region's outline before and now (:func:`draw_ventral`). Returns the image; writes ``path`` if
     given."""
-    if section not in SECTIONS and section != "ventral":
-        raise ValueError(f"section = {section!r}: {' or '.join(repr(k) for k in (*SECTIONS, 'ventral'))}")
     if section == "ventral":
         return render_ventral(result, path, subdivision, window_size, title, scale)
+    if section not in SECTIONS:
+        raise ValueError(f"section = {section!r}: {' or '.join(repr(k) for k in (*SECTIONS, 'ventral'))}")
     spec = SECTIONS[section]
     pv = _pyvista()
     grid = to_pyvista(result.problem.mesh, {"u": result.problem.displacement}, subdivision)
