@@ -17,12 +17,17 @@ wall time, the scene's outputs, the penetration, the mean gap in contact, min de
 volume error. The penetration is the surface's furthest (its vertices included) and, beside it,
 at the contact's quadrature points, where the penalty acts (docs/theory.md §7.8).
 
-    python benchmarks/contact_ramp.py [SCENE ...] [--ramps 1e-4,1e-3,5e-3] [--threads N] [--contact-rule vertices]
+    python benchmarks/contact_ramp.py [SCENE ...] [--ramps 1e-4,1e-3,5e-3] [--threads N]
+                                      [--contact-rule vertices] [--contact-bonus K] [--lattice N]
+                                      [--penalty-factor F]
 
-Prints a table and writes benchmarks/results/contact_ramp.json (rows merged by scene, ramp and contact rule).
-``--contact-rule vertices`` integrates the contact term with a rule that has the triangles' vertices
-among its points (mechanics.CONTACT_RULE): a measurement of the fix for the surface bulging beyond
-the membrane between the default rule's points.
+Prints a table and writes benchmarks/results/contact_ramp.json (rows merged by scene, ramp, contact
+rule and bonus, and lattice). Two measurements of a fix for the surface bulging beyond the membrane
+between the default rule's points: ``--contact-rule vertices`` integrates the contact term with a
+rule that has the triangles' vertices among its points (mechanics.CONTACT_RULE), ``--contact-bonus
+K`` with NGSolve's rule of order 2p + K (mechanics.contact_quadrature_bonus). ``--lattice N``: the
+penetration measured on N points per edge (mechanics.PENETRATION_LATTICE; a finer rule needs a
+finer lattice to be seen between its points).
 """
 from __future__ import annotations
 
@@ -42,14 +47,17 @@ OUTPUTS = {"vfi": ("invagination_depth_um",),
            "gbe": ("band_elongation_percent", "posterior_tip_shift_um", "posterior_tip_percent_el")}
 
 
-def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss") -> dict:
+def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss", bonus: int = 0, penalty_factor: float = 1.0) -> dict:
     from workbench import mechanics
     from workbench.errors import MechanicsError
     from workbench.morphogenesis import germ_band, invagination_depth
     from workbench.scene import load_scene
 
-    h = load_scene(path).geometry.h
-    scene = load_scene(path, [f"mechanics.contact_ramp={ramp_over_h * h!r}"])
+    plain = load_scene(path)
+    h = plain.geometry.h
+    penalty = (plain.mechanics.penalty or mechanics.DEFAULT_PENALTY * plain.mechanics.E / h) * penalty_factor
+    scene = load_scene(path, [f"mechanics.contact_ramp={ramp_over_h * h!r}", f"mechanics.contact_quadrature_bonus={bonus}",
+                              f"mechanics.penalty={penalty!r}"])
     measure = invagination_depth if scene.active.kind == "vfi" else germ_band
     default, mechanics.CONTACT_RULE = mechanics.CONTACT_RULE, rule
     try:
@@ -67,12 +75,15 @@ def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss") -> dict:
     end = steps[-1]
     outputs = measure(problem, scene)
     row = {"scene": scene.name, "ramp_over_h": ramp_over_h, "contact_rule": rule, "ramp_um": ramp_over_h * h,
+           "contact_quadrature_bonus": bonus, "penetration_lattice": mechanics.PENETRATION_LATTICE,
+           "penalty_factor": penalty_factor, "penalty_Pa_per_um": penalty,
            "ndof": problem.fes.ndof, "load": end["load"], "error": error,
            "iterations": sum(s["newton_iterations"] for s in steps[1:]),
            "iterations_per_step": [s["newton_iterations"] for s in steps[1:]],
            "cutbacks": sum(s["cutbacks"] for s in steps[1:]), "load_path_s": wall,
            "max_penetration_um": max(s["max_penetration_um"] for s in steps),
            "max_penetration_quadrature_um": max(s["max_penetration_quadrature_um"] for s in steps),
+           "furthest_point_um": max(steps, key=lambda s: s["max_penetration_um"])["furthest_point_um"],
            "contact_mean_gap_um": end["contact_mean_gap_um"],
            "contact_fraction": end["contact_fraction"],
            "min_det_F": min(s["min_det_F"] for s in steps),
@@ -82,17 +93,24 @@ def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss") -> dict:
 
 
 def key(row) -> tuple:
-    """A row's identity: scene, ramp, contact rule (rows before the rule was recorded: gauss)."""
-    return row["scene"], row["ramp_over_h"], row.get("contact_rule", "gauss")
+    """A row's identity: scene, ramp, contact rule and its bonus, penetration lattice, penalty
+    factor (rows before these were recorded: gauss, 0, 4, 1)."""
+    return (row["scene"], row["ramp_over_h"], row.get("contact_rule", "gauss"), row.get("contact_quadrature_bonus", 0),
+            row.get("penetration_lattice", 4), row.get("penalty_factor", 1.0))
 
 
-def main(names, ramps, threads: int, rule: str = "gauss") -> None:
+def main(names, ramps, threads: int, rule: str = "gauss", lattice: int | None = None, bonus: int = 0,
+         penalty_factor: float = 1.0) -> None:
     import ngsolve
+
+    from workbench import mechanics
 
     from workbench.pipeline import StageCache, run_scene
     from workbench.scene import load_scene
 
     ngsolve.SetNumThreads(threads)
+    if lattice is not None:
+        mechanics.PENETRATION_LATTICE = lattice
     old = json.loads(OUTPUT.read_text())["rows"] if OUTPUT.exists() else []
     rows = []
     for name in names:
@@ -100,10 +118,10 @@ def main(names, ramps, threads: int, rule: str = "gauss") -> None:
         upstream = run_scene(load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]']),
                              StageCache(), progress=False)
         for ramp in ramps:
-            row = run(path, ramp, upstream, rule)
+            row = run(path, ramp, upstream, rule, bonus, penalty_factor)
             rows.append(row)
             shown = ", ".join(f"{k} {row[k]:.4g}" for k in OUTPUTS["vfi" if name.startswith("vfi") else "gbe"])
-            print(f"{name} ramp {ramp:g} h, contact rule {rule}: {row['iterations']} its, {row['cutbacks']} cut-backs, "
+            print(f"{name} ramp {ramp:g} h, contact rule {rule} +{bonus}, penalty x{penalty_factor:g}: {row['iterations']} its, {row['cutbacks']} cut-backs, "
                   f"{row['load_path_s']:.1f} s, {shown}", flush=True)
     print(f"\n{'scene':>10} {'ramp/h':>7} {'nm':>6} {'its':>4} {'cut':>3} {'path s':>7} {'mean gap nm':>11} "
           f"{'pen. nm':>8} {'at q.p.':>8} {'min detF':>8}  outputs")
@@ -129,5 +147,11 @@ if __name__ == "__main__":
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--contact-rule", default="gauss", choices=("gauss", "vertices"),
                         help="the contact term's rule (mechanics.CONTACT_RULE)")
+    parser.add_argument("--contact-bonus", type=int, default=0,
+                        help="the contact rule's order above 2p (mechanics.contact_quadrature_bonus)")
+    parser.add_argument("--lattice", type=int, default=None,
+                        help="points per edge of the lattice the penetration is measured on (default: mechanics.PENETRATION_LATTICE)")
+    parser.add_argument("--penalty-factor", type=float, default=1.0, help="the scene's contact penalty times this")
     args = parser.parse_args()
-    main(args.scenes, [float(r) for r in args.ramps.split(",")], args.threads, args.contact_rule)
+    main(args.scenes, [float(r) for r in args.ramps.split(",")], args.threads, args.contact_rule, args.lattice,
+         args.contact_bonus, args.penalty_factor)

@@ -29,6 +29,7 @@ QOI = {"vfi_bean": "invagination_depth_um", "vfi_bean_hard_yolk": "invagination_
        "gbe_bean": "band_elongation_percent"}
 # recorded beside the quantity (``also``): where the GBE's posterior tip ends and how far it moved
 ALSO = {"gbe_bean": ("posterior_tip_shift_um", "posterior_tip_percent_el")}
+CONTACT = ("max_penetration_um", "max_penetration_quadrature_um", "triangles_beyond_tolerance")
 LEVELS = {"p2": ("P2, scene mesh", []),
           "p3": ("P3", ["order=3", "mechanics.order=3"]),
           # P3 where the folded elements are made finer only (not the whole mesh regenerated)
@@ -71,10 +72,14 @@ def main(names, levels, ngsolve_quadrature=False):
                    "max_volume_rel_error": s.get("max_volume_rel_error"), "min_det_F": s["min_det_F"],
                    "quadrature_bonus": scene.mechanics.quadrature_bonus, "wall_s": time.perf_counter() - t0,
                    "also": {k: float(s[k]) for k in ALSO.get(name, ()) if s.get(k) is not None},
-                   "quadrature_check": s.get("quadrature_check")}
+                   "quadrature_check": s.get("quadrature_check"),
+                   # how far the surface goes beyond the membrane, the path's maximum: on the lattice
+                   # with the vertices and at the contact's quadrature points (docs/theory.md §7.8)
+                   "contact": {k: max(st[k] for st in s["steps"]) for k in CONTACT if k in s["steps"][-1]}}
             rows.append(row)
             print(f"{name:18s} {label:40s} {row['ndof']:7d} {row['ne']:6d} {row['newton']:6d} {row['wall_s']:7.1f}  "
                   f"{QOI[name]} = {row['qoi']:.5g}" + "".join(f", {k} = {v:.5g}" for k, v in row["also"].items())
+                  + "".join(f", {k} = {row['contact'][k]:.3g}" for k in CONTACT[:2] if k in row["contact"])
                   + ("" if row["completed"] else "  (stopped early)"))
             sys.stdout.flush()
     out = HERE / "results" / "morphogenesis_convergence.json"

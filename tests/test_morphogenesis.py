@@ -367,7 +367,46 @@ def test_a_penetration_beyond_the_tolerance_is_warned(vfi_bean):
     assert "raise mechanics.penalty" in at_points
     between = warning_at((held + deepest) / 2)
     assert f"{deepest:.3g} µm beyond the vitelline membrane between the contact's quadrature points" in between
-    assert "refine the mesh where it presses" in between and "raise mechanics.penalty" not in between
+    assert "raise mechanics.contact_quadrature_bonus (now 0;" in between and "raise mechanics.penalty" not in between
+    worst = max(m.steps, key=lambda s: s["max_penetration_um"])
+    assert "furthest at ({}) µm".format(", ".join(f"{c:.1f}" for c in worst["furthest_point_um"])) in between
+    # with the finer contact rule, what is left between the points is the mesh's
+    finer = dataclasses.replace(m.problem, contact_tolerance=(held + deepest) / 2,
+                                spec=dataclasses.replace(m.problem.spec, contact_quadrature_bonus=8))
+    (warning,) = [w for w in dataclasses.replace(m, problem=finer).warnings() if "vitelline membrane" in w]
+    assert "refine the mesh where the shell presses there (mechanics.contact_quadrature_bonus is 8" in warning
+
+
+def test_a_finer_contact_rule_sees_the_surface_where_it_goes_furthest(vfi_bean):
+    """docs/theory.md §7.8: the contact's quadrature points at order 2p (6 per triangle at P2) miss
+    where the surface goes furthest beyond the membrane; at mechanics.contact_quadrature_bonus = 8
+    (order 12, 49 points per triangle) they see it. The fixture's path again with the bonus, on the
+    same mesh, both measured on the lattice of 8 per edge: the lattice's maximum over the rule's
+    falls from 1.6 (8.5 against 5.2 nm, the scene's rule) to 1.2 (8.1 against 6.8 nm), the lattice's
+    maximum itself changes by less than 10 % (it is the solution's, not the rule's), and the depth
+    by less than 1 %."""
+    from workbench import mechanics
+    from workbench.mechanics import build_problem, solve_load_path
+    from workbench.morphogenesis import invagination_depth
+
+    m = vfi_bean.morphogenesis
+    finer = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", "mechanics.contact_quadrature_bonus=8"])
+    problem = build_problem(m.problem.mesh, m.active, finer, targets=m.problem.targets, normal=m.problem.normal)
+    assert len(mechanics.contact_rule(2, 8).points) > 5 * len(mechanics.contact_rule(2).points)
+    assert mechanics.PENETRATION_LATTICE == 8  # (as fine as the finer rule's points)
+    try:
+        end = solve_load_path(problem, progress=False).steps[-1]
+        base = mechanics.contact_measures(m.problem)  # the fixture's end state, the scene's rule
+    finally:
+        m.problem.restore(m.states[-1])  # (the active strain is the fixture's)
+    assert end["load"] == 1.0
+
+    def ratio(record):
+        return record["max_penetration_um"] / record["max_penetration_quadrature_um"]
+    assert ratio(base) > 1.5 and ratio(end) < 1.3, (base, end)
+    assert end["max_penetration_um"] == pytest.approx(base["max_penetration_um"], rel=0.1)
+    depth = invagination_depth(problem, finer)["invagination_depth_um"]
+    assert depth == pytest.approx(vfi_bean.summary()["invagination_depth_um"], rel=0.01)
 
 
 def test_a_wide_contact_ramp_holds_the_tissue_inside_the_membrane_and_is_warned(vfi_bean):
@@ -452,6 +491,8 @@ def test_full_forms_need_the_electric_coordinates():
     ("mechanics.contact_ramp=-0.1", r"mechanics.contact_ramp = -0.1: must be a finite number >= 0"),
     # h = 15 µm: at most 0.05 h = 0.75 µm
     ("mechanics.contact_ramp=0.8", r"mechanics.contact_ramp = 0.8 µm: at most 0.05 h = 0.75 µm"),
+    ("mechanics.contact_quadrature_bonus=13", r"mechanics.contact_quadrature_bonus = 13: .* integer 0..12"),
+    ("mechanics.contact_quadrature_bonus=2.5", r"mechanics.contact_quadrature_bonus = 2.5: must be an integer"),
 ])
 def test_bad_amplitudes_or_materials_fail_before_any_solve(override, match, monkeypatch):
     import workbench.meshing as meshing

@@ -931,7 +931,7 @@ def test_the_contact_ramp_numbers_are_the_benchmarks():
     readme = " ".join((ROOT / "README.md").read_text().split())
     theory = (ROOT / "docs/theory.md").read_text()
     rows = {(r["scene"], r["ramp_over_h"]): r for r in published("contact_ramp")["rows"]
-            if r.get("contact_rule", "gauss") == "gauss"}
+            if r.get("contact_rule", "gauss") == "gauss" and "penetration_lattice" not in r}  # (the ramp table's)
     vfi, vfi_wide = rows[("vfi_bean", 1e-4)], rows[("vfi_bean", 1e-3)]
     gbe, gbe_wide = rows[("gbe_bean", 1e-4)], rows[("gbe_bean", 1e-3)]
     assert (f"1e-3 h takes {gbe_wide['iterations']} iterations instead of {gbe['iterations']} and "
@@ -971,3 +971,52 @@ def test_the_contact_ramp_numbers_are_the_benchmarks():
                else f"{1e3 * r['max_penetration_um']:.0f} nm")
         line = (f"| {label} | {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} | ")
         assert line in theory and f"| {1e3 * r['max_penetration_quadrature_um']:.1f} nm | {pen} |" in theory, r["scene"]
+
+
+def test_the_contact_rule_numbers_are_the_benchmarks():
+    """docs/theory.md §7.8's table of the finer contact rule (mechanics.contact_quadrature_bonus) and
+    README's sentences, read back from contact_ramp.json: the default rows again on the lattice of 8
+    give the ramp table's maxima; with more points the quadrature points see what the lattice sees
+    (the VFI within the tolerance), the GBE takes fewer iterations, its remaining peak at one point
+    on the posterior pole at 10x the penalty; the outputs within 0.35 % (band) and 0.8 % (tip)."""
+    import math
+
+    theory = (ROOT / "docs/theory.md").read_text()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    all_rows = published("contact_ramp")["rows"]
+    table = {(r["scene"], r["ramp_over_h"]): r for r in all_rows if "penetration_lattice" not in r and "contact_rule" not in r}
+    rows = {(r["scene"], r["contact_quadrature_bonus"], r["penalty_factor"]): r for r in all_rows
+            if r.get("penetration_lattice") == 8 and r["contact_rule"] == "gauss" and r["ramp_over_h"] == 1e-4}
+    assert set(rows) == {("vfi_bean", 0, 1.0), ("vfi_bean", 4, 1.0), ("vfi_bean", 8, 1.0), ("gbe_bean", 0, 1.0),
+                         ("gbe_bean", 8, 1.0), ("gbe_bean", 8, 10.0)}
+    tolerance = 5e-3 * load_scene(GEOMETRIES / "gbe_bean.toml").geometry.h
+    for scene in ("vfi_bean", "gbe_bean"):  # the finer lattice finds the same maxima at the order-2p rule
+        assert rows[(scene, 0, 1.0)]["max_penetration_um"] == pytest.approx(table[(scene, 1e-4)]["max_penetration_um"],
+                                                                            rel=1e-9)
+        assert rows[(scene, 0, 1.0)]["iterations"] == table[(scene, 1e-4)]["iterations"]
+    vfi = [rows[("vfi_bean", k, 1.0)] for k in (0, 4, 8)]
+    pens = [r["max_penetration_um"] for r in vfi]
+    assert pens == sorted(pens, reverse=True) and pens[0] > tolerance > pens[2]
+    assert vfi[2]["max_penetration_um"] < 1.1 * vfi[2]["max_penetration_quadrature_um"]  # the points see the peak
+    assert vfi[0]["max_penetration_um"] > 4 * vfi[0]["max_penetration_quadrature_um"]  # ... the order-2p ones do not
+    assert all(r["invagination_depth_um"] == pytest.approx(vfi[0]["invagination_depth_um"], rel=2e-4) for r in vfi)
+    gbe, finer, stiffer = rows[("gbe_bean", 0, 1.0)], rows[("gbe_bean", 8, 1.0)], rows[("gbe_bean", 8, 10.0)]
+    assert finer["iterations"] < 0.8 * gbe["iterations"] and finer["cutbacks"] == 0
+    assert finer["max_penetration_quadrature_um"] > tolerance > stiffer["max_penetration_quadrature_um"]
+    assert stiffer["max_penetration_um"] < finer["max_penetration_um"] < 0.5 * gbe["max_penetration_um"]
+    x, y, z = stiffer["furthest_point_um"]
+    assert z < -230 and math.hypot(x, y) < 25  # on the posterior pole (the outer surface's end at -242.5 µm)
+    for r in (finer, stiffer):
+        assert abs(r["band_elongation_percent"] / gbe["band_elongation_percent"] - 1) < 0.0035
+        assert abs(r["posterior_tip_shift_um"] / gbe["posterior_tip_shift_um"] - 1) < 0.008
+    for r in vfi + [gbe, finer, stiffer]:
+        pen = f"{1e3 * r['max_penetration_um']:.1f} nm" if r["scene"] == "vfi_bean" else f"{1e3 * r['max_penetration_um']:.0f} nm"
+        line = f"| {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} | "
+        cells = f"| {1e3 * r['max_penetration_quadrature_um']:.1f} nm | {pen} |"
+        assert line in theory and cells in theory, (r["scene"], r["contact_quadrature_bonus"], line, cells)
+    assert (f"goes {1e3 * vfi[2]['max_penetration_um']:.0f} nm beyond the membrane, within the tolerance, in "
+            f"{vfi[2]['iterations']} Newton iterations ({vfi[0]['iterations']} at the default)") in readme
+    assert (f"the germ band {1e3 * finer['max_penetration_um']:.0f} nm ({1e3 * finer['max_penetration_quadrature_um']:.0f} nm "
+            f"at the quadrature points, where a stiffer penalty is needed) in {finer['iterations']} iterations instead of "
+            f"{gbe['iterations']}, {gbe['load_path_s'] / finer['load_path_s']:.1f}x faster; at 10x the penalty what is "
+            f"left, {1e3 * stiffer['max_penetration_um']:.0f} nm") in readme

@@ -577,7 +577,9 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     ramp = contact_ramp(spec, g)
     if contact:
         gap = membrane_gap(g, X, u)
-        where = ds(rx("outer")) if CONTACT_RULE == "gauss" else ds(rx("outer"), intrules={ET.TRIG: contact_rule(spec.order)})
+        # (NGSolve's own rule where it is the same one: the default paths bit for bit)
+        where = (ds(rx("outer")) if CONTACT_RULE == "gauss" and not spec.contact_quadrature_bonus else
+                 ds(rx("outer"), intrules={ET.TRIG: contact_rule(spec.order, spec.contact_quadrature_bonus)}))
         contact_term = Variation(contact_energy(gap, penalty, ramp).Compile() * where)
         for target in surface_terms_into:
             target += contact_term
@@ -669,20 +671,22 @@ def enclosed_volume(problem) -> float:
     return problem.volume_form.Energy(problem.w.vec)
 
 
-# the outer surface's penetration is sampled on this lattice of each triangle (its vertices, points on
-# its edges and inside it): the penalty acts at the surface's quadrature points, and the surface goes
-# furthest beyond the membrane between them, at the vertices (measured: 8.5 nm at the vertices
-# against 5.2 nm at the 6 points of the order-4 rule on the hard-yolk VFI bean, a lattice of 8 or 32
-# per edge finding no more than the vertices; 0.77 µm against 0.046 µm at a few vertices of the
-# default GBE's end state, docs/theory.md §7.8)
-PENETRATION_LATTICE = 4
+# the outer surface's penetration is sampled on this lattice of each triangle (i/n, j/n: its vertices,
+# points on its edges and inside it): the penalty acts at the surface's quadrature points, and the
+# surface goes furthest beyond the membrane between them, at the vertices for the order-2p rule
+# (measured: 8.5 nm at the vertices against 5.2 nm at the 6 points of the order-4 rule on the
+# hard-yolk VFI bean; 0.79 µm against 0.046 µm on the default GBE's path; n = 4 and 8 give the same
+# maxima on the default scenes to 1e-13, n = 32 no more on the hard-yolk bean). n = 8: as fine as
+# the points of a finer contact rule (mechanics.contact_quadrature_bonus = 8), docs/theory.md §7.8
+PENETRATION_LATTICE = 8
 
 
-def contact_rule(order: int):
-    """The integration rule of the contact term on a triangle of the outer surface (CONTACT_RULE)."""
+def contact_rule(order: int, bonus: int = 0):
+    """The integration rule of the contact term on a triangle of the outer surface: NGSolve's of
+    order 2p + bonus (mechanics.contact_quadrature_bonus), or CONTACT_RULE's vertex rule."""
     from ngsolve import TRIG, IntegrationRule
     if CONTACT_RULE == "gauss":
-        return IntegrationRule(TRIG, 2 * order)
+        return IntegrationRule(TRIG, 2 * order + bonus)
     if CONTACT_RULE != "vertices":  # pragma: no cover - a module switch
         raise ValueError(f"CONTACT_RULE = {CONTACT_RULE!r}: 'gauss' or 'vertices'")
     # exact to degree 3 on the reference triangle (area 1/2): vertices 1/40, edge midpoints 1/15,
@@ -702,7 +706,8 @@ def contact_measures(problem) -> dict:
     """Max penetration beyond the membrane (µm): on a lattice of each triangle of the outer surface,
     its vertices included (PENETRATION_LATTICE), and at the contact term's quadrature points
     (``max_penetration_quadrature_um``), with the number of triangles some lattice point of which
-    is beyond the tolerance; contact area (reference µm^2 where g > -tolerance) and its fraction;
+    is beyond the tolerance and where the furthest lattice point is now (``furthest_point_um``,
+    x + u); contact area (reference µm^2 where g > -tolerance) and its fraction;
     the gap where the membrane pushes, weighted by its pressure (``contact_mean_gap_um``; < 0:
     inside the membrane, about a ramp's width with a wide ``mechanics.contact_ramp``)."""
     from ngsolve import BND, CF, IfPos, Integrate, ds
@@ -713,14 +718,24 @@ def contact_measures(problem) -> dict:
     on_outer = mask[[el.index for el in problem.mesh.Elements(BND)]]
     tol = problem.contact_tolerance
 
-    def furthest(rule):  # the largest gap per outer triangle at the rule's points
-        values = np.asarray(gap(problem.mesh.MapToAllElements(rule, BND))).reshape(-1, len(rule))[on_outer]
+    def gaps(rule):  # the gap at the rule's points of each outer triangle, and where they are
+        points = problem.mesh.MapToAllElements(rule, BND)
+        return np.asarray(gap(points)).reshape(-1, len(rule))[on_outer], points
+
+    def furthest(values):  # the largest gap per outer triangle
         return values.max(axis=1) if values.size else np.zeros(1)
 
     # on the lattice (the surface's furthest points) and at the contact term's own quadrature points
     # (contact_rule: what the penalty holds)
-    lattice = furthest(_lattice_rule(PENETRATION_LATTICE))
-    quadrature = furthest(contact_rule(problem.spec.order))
+    rule = _lattice_rule(PENETRATION_LATTICE)
+    on_lattice, points = gaps(rule)
+    lattice = furthest(on_lattice)
+    quadrature = furthest(gaps(contact_rule(problem.spec.order, problem.spec.contact_quadrature_bonus))[0])
+    where = [0.0, 0.0, 0.0]
+    if on_lattice.size:
+        triangle, point = np.unravel_index(int(on_lattice.argmax()), on_lattice.shape)
+        now = np.asarray((problem.X + problem.displacement)(points)).reshape(-1, len(rule), 3)[on_outer]
+        where = [float(c) for c in now[triangle, point]]
     touching = Integrate(IfPos(gap + tol, 1.0, 0.0) * ds(definedon=outer), problem.mesh)
     total = Integrate(CF(1.0) * ds(definedon=outer), problem.mesh)
     pressure = contact_pressure(gap, problem.penalty, contact_ramp(problem.spec, problem.geometry))
@@ -728,7 +743,8 @@ def contact_measures(problem) -> dict:
     mean_gap = Integrate(pressure * gap * ds(definedon=outer), problem.mesh) / force if force > 0 else 0.0
     return {"max_penetration_um": max(float(lattice.max()), 0.0),
             "max_penetration_quadrature_um": max(float(quadrature.max()), 0.0),
-            "triangles_beyond_tolerance": int((lattice > tol).sum()), "contact_area_um2": touching,
+            "triangles_beyond_tolerance": int((lattice > tol).sum()), "furthest_point_um": where,
+            "contact_area_um2": touching,
             "contact_fraction": touching / total, "contact_mean_gap_um": mean_gap}
 
 

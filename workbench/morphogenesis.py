@@ -202,11 +202,17 @@ class Morphogenesis:
             elif deepest > tolerance:
                 # the penalty holds the points it acts at; the P2 surface bulges out between them
                 worst = max(self.steps, key=lambda s: s["max_penetration_um"])
+                bonus = self.problem.spec.contact_quadrature_bonus
+                where = ", ".join(f"{c:.1f}" for c in worst.get("furthest_point_um", ()))
+                advice = ("raise mechanics.contact_quadrature_bonus (now 0; at 8 the quadrature points see where "
+                          "the surface goes furthest)" if bonus == 0 else
+                          f"refine the mesh where the shell presses there (mechanics.contact_quadrature_bonus is "
+                          f"{bonus}: the P2 surface does not follow the membrane's curvature there)")
                 out.append(f"the shell goes {deepest:.3g} µm beyond the vitelline membrane between the contact's "
-                           f"quadrature points (at the vertices of {worst['triangles_beyond_tolerance']} surface "
-                           f"triangles, at load {worst['load']:.3g}), more than the allowed {tolerance:.3g} µm "
+                           f"quadrature points (on {worst['triangles_beyond_tolerance']} surface triangles, furthest "
+                           f"at ({where}) µm at load {worst['load']:.3g}), more than the allowed {tolerance:.3g} µm "
                            f"(mechanics.contact_tolerance); at the quadrature points, where the penalty acts, "
-                           f"{held:.3g} µm: refine the mesh where it presses (docs/theory.md §7.8)")
+                           f"{held:.3g} µm: {advice} (docs/theory.md §7.8)")
             # the other side of the same tolerance: a wide contact ramp holds the tissue off the membrane
             # (docs/theory.md §7.8)
             inside = -min(s["contact_mean_gap_um"] for s in self.steps)

@@ -420,6 +420,9 @@ def _shell_data(data: Any) -> Any:
 # the widest contact ramp a scene may ask for, in units of h: the tissue rests about a ramp's width
 # inside the membrane (docs/theory.md §7.8), and a twentieth of the thickness is no longer contact
 MAX_CONTACT_RAMP = 0.05
+# the highest contact_quadrature_bonus: order 2p + 12 is 16 at P2 (81 points per triangle), well past
+# the 8 at which the quadrature points see the surface's furthest points (docs/theory.md §7.8)
+MAX_CONTACT_QUADRATURE_BONUS = 12
 
 
 @dataclass(frozen=True)
@@ -431,7 +434,9 @@ class MechanicsSpec:
     in Pa/µm (0: 100 E/h), ``contact_tolerance`` the allowed penetration in µm (0: 5e-3 h),
     ``contact_ramp`` the half-width in µm over which the contact stiffness switches on (0: 1e-4 h;
     docs/theory.md §7.8: a wider ramp takes fewer Newton iterations and holds the tissue about that
-    far inside the membrane).
+    far inside the membrane), ``contact_quadrature_bonus`` the contact integral's order above 2p on
+    the outer triangles (0: 2p, 6 points at P2; the surface bulges beyond the membrane between
+    too few points, docs/theory.md §7.8).
     ``volume``: the volume enclosed by the inner surface is kept by a multiplier (the yolk
     pressure); ``yolk_bulk_modulus`` K > 0 (Pa) makes the yolk compressible instead, with the
     pressure -K dV/V0 (0: the hard constraint). ``fix_rotation``: z removes the rotation about the
@@ -455,6 +460,7 @@ class MechanicsSpec:
     penalty: float = 0.0
     contact_tolerance: float = 0.0
     contact_ramp: float = 0.0
+    contact_quadrature_bonus: int = 0
     volume: bool = True
     yolk_bulk_modulus: float = 0.0
     fix_rotation: str = "auto"
@@ -492,6 +498,10 @@ class MechanicsSpec:
         if isinstance(self.quadrature_bonus, bool) or not isinstance(self.quadrature_bonus, int) or not 0 <= self.quadrature_bonus <= 8:
             raise SceneError(f"mechanics.quadrature_bonus = {self.quadrature_bonus!r}: the extra quadrature order of "
                              "the bulk integrals must be an integer 0..8 (0: NGSolve's 2p - 2)")
+        bonus = self.contact_quadrature_bonus
+        if isinstance(bonus, bool) or not isinstance(bonus, int) or not 0 <= bonus <= MAX_CONTACT_QUADRATURE_BONUS:
+            raise SceneError(f"mechanics.contact_quadrature_bonus = {bonus!r}: the contact integral's order above "
+                             f"2p must be an integer 0..{MAX_CONTACT_QUADRATURE_BONUS} (0: order 2p)")
         for name in ("penalty", "contact_tolerance", "contact_ramp", "yolk_bulk_modulus"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
