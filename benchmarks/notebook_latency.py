@@ -78,6 +78,9 @@ def main(names: list[str]):
                           + ("   -  " if picture_s is None else f"{picture_s:5.2f} s")
                           + "  kernel " + ", ".join(f"{k} {v:.2f}" for k, v in kernel_seconds(readout).items()))
                 page.close()
+                # each notebook measured as a user with it alone open has it: the kernels of the ones
+                # before (their 3D views' servers with them) do not compete with the next one's
+                lab.shutdown_kernels()
             browser.close()
     finally:
         lab.close()

@@ -539,7 +539,8 @@ def rerun(change=None):
         record, morph = answer.record, live[h].morphogenesis
         how = ("a state of the load path above" if answer.path is None else
                f"from alpha_ac = {answer.start_amplitudes['alpha_ac']:+.3f} in {answer.increments} increment(s), "
-               f"{sum(st['newton_iterations'] for st in answer.path.steps)} Newton its")
+               f"{sum(st['newton_iterations'] for st in answer.path.steps)} Newton its "
+               f"({answer.path.problem.timings['newton']['tangents']} tangents)")
     else:  # a new thickness: a new mesh and a load path from the reference configuration
         r = run_scene(s, progress=lambda fraction, text: setattr(rerun_bar, "value", fraction))
         live[h] = LivePath(r)

@@ -81,6 +81,16 @@ class Lab:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
+    def shutdown_kernels(self) -> int:
+        """Shut down every running kernel (Jupyter's REST API); returns how many there were."""
+        import json
+        with urllib.request.urlopen(f"{self.url}/api/kernels", timeout=10) as response:
+            kernels = json.loads(response.read())
+        for kernel in kernels:
+            request = urllib.request.Request(f"{self.url}/api/kernels/{kernel['id']}", method="DELETE")
+            urllib.request.urlopen(request, timeout=30).close()
+        return len(kernels)
+
     def close(self):
         self.process.terminate()
         try:

@@ -742,14 +742,17 @@ def test_a_state_of_another_path_is_refused(vfi_bean):
         solve_load_path(m.problem, progress=False, start=State(vector=state.vector[:10], load=0.5, amplitudes={}))
 
 
-def test_a_warm_start_reaches_the_cold_paths_state(vfi_bean):
+def test_a_warm_start_reaches_the_cold_paths_state(vfi_bean, monkeypatch):
     """LivePath (the amplitude slider's solve) with the path's end state forgotten: alpha_ac = -0.03
     is reached from the step-1 state (-0.015) in one increment, with the secant predictor from the
     state behind it (alpha_ac = 0), and is the cold path's end state to the Newton tolerance
     (|du.r| < 1e-16 E|Omega|: ~1e-8 relative in the vector; 1e-6 allowed as above). A value on
-    the path is answered from the stored state without a solve."""
+    the path is answered from the stored state without a solve. (Full Newton, a new tangent at
+    every iteration, so that its iterations compare with the cold path's; the chord: below.)"""
+    from workbench import morphogenesis
     from workbench.morphogenesis import LivePath, invagination_depth
 
+    monkeypatch.setattr(morphogenesis, "LIVE_TANGENT_REUSE", 0.0)
     m = vfi_bean.morphogenesis
     end = m.states[-1]
     live = LivePath(vfi_bean)
@@ -774,6 +777,34 @@ def test_a_warm_start_reaches_the_cold_paths_state(vfi_bean):
         m.problem.restore(end)
     # the base path's own record is untouched: a warm start has its own targets and origin
     assert m.problem.targets == {"alpha_ac": -0.03, "alpha_ab": 0.0} and m.problem.origin == {}
+
+
+def test_the_live_chord_iteration_reaches_the_same_state_with_fewer_tangents(vfi_bean):
+    """The live answer's Newton keeps its tangent while each step halves the residual
+    (LIVE_TANGENT_REUSE = 0.5, Problem.tangent_reuse): the same increment as above reaches the cold
+    path's end state to the same 1e-6, assembling and factorizing fewer tangents than it takes
+    iterations and no more than the cold step's Newton iterations (on the default VFI bean's
+    slider: 3 tangents in 13 iterations against 6 in 6, 3.3 s instead of 4.5 s, the same depth to 7
+    digits, measured). Step 0 is the start's own record, not measured again."""
+    from workbench.morphogenesis import LIVE_TANGENT_REUSE, LivePath
+
+    assert 0 < LIVE_TANGENT_REUSE < 1
+    m = vfi_bean.morphogenesis
+    end = m.states[-1]
+    live = LivePath(vfi_bean)
+    live.states, live.records = live.states[:-1], live.records[:-1]
+    try:
+        answer = live.solve(vfi_bean.scene)
+    finally:
+        m.problem.restore(end)
+    assert np.linalg.norm(answer.state.vector - end.vector) < 1e-6 * np.linalg.norm(end.vector)
+    assert answer.record["invagination_depth_um"] == pytest.approx(m.steps[-1]["invagination_depth_um"], rel=1e-6)
+    newton = answer.path.problem.timings["newton"]
+    assert answer.path.problem.tangent_reuse == LIVE_TANGENT_REUSE and m.problem.tangent_reuse == 0.0
+    assert newton["tangents"] < newton["iterations"] and newton["tangents"] <= m.steps[-1]["newton_iterations"]
+    start = answer.path.steps[0]
+    assert start["elastic_energy"] == m.steps[1]["elastic_energy"] and start["load"] == 0.0
+    assert start["invagination_depth_um"] == m.steps[1]["invagination_depth_um"]
 
 
 def test_a_warm_start_refuses_a_scene_that_changes_more_than_amplitudes(vfi_bean):

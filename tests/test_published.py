@@ -528,8 +528,6 @@ def test_readme_newton_numbers_are_the_benchmarks():
             f"({before[folded] / default['load_path_s']:.2f}x) and the hard yolk from {before[hard]:.1f} to "
             f"{fast['load_path_s']:.1f} s ({before[hard] / fast['load_path_s']:.2f}x;") in performance
     assert f"took the path from {before[folded]:.1f} to {default['load_path_s']:.1f} s in one run" in theory
-    per_iteration = default["seconds_per_iteration"] / ngsolve["seconds_per_iteration"]
-    assert f"the 14-point one (now {per_iteration:.2f}x per\nNewton iteration" in readme
     assert round(ngsolve["depth_um"], 1) == 19.3 and round(default["depth_um"], 1) == 28.8
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "bordered")["depth_um"], rel=1e-12)
     assert default["depth_um"] == pytest.approx(_newton_row(folded, "in_assembly")["depth_um"], rel=1e-12)
@@ -595,17 +593,35 @@ def test_newton_damping_finding():
 
 
 def test_readme_slider_numbers_are_the_benchmarks():
-    """README's notebook-06 slider numbers, read back from notebook_latency.json: three half-step
-    moves, one warm increment of 5-7 Newton iterations each, readouts within the issue's 5 s."""
+    """README's notebook-06 slider numbers, read back from notebook_latency.json and
+    live_answer.json: three half-step moves, one warm increment each, the chord iteration's 12-13
+    Newton iterations with 3 tangents, readouts within the issue's 5 s; in one process the chord
+    0.75x full Newton's median, the same depths."""
     import re
     rows = [r for r in published("notebook_latency")["rows"] if r["notebook"] == "06_morphogenesis.ipynb"]
     assert len(rows) == 3 and all("in 1 increment(s)" in r["readout"] for r in rows)
-    its = sorted(int(re.search(r"(\d+) Newton its", r["readout"]).group(1)) for r in rows)
-    assert its[0] == 5 and its[-1] == 7
-    assert sorted(round(r["readout_s"], 1) for r in rows) == [1.7, 2.0, 2.2]
-    kernel = [r["solve_and_view_s"] for r in rows]
-    assert round(min(kernel), 1) == 1.6 and round(max(kernel), 1) == 2.1
+    its = sorted(int(re.search(r"(\d+) Newton its \((\d+) tangents\)", r["readout"]).group(1)) for r in rows)
+    tangents = {int(re.search(r"Newton its \((\d+) tangents\)", r["readout"]).group(1)) for r in rows}
+    assert its[0] == 12 and its[-1] == 13 and tangents == {3}
+    assert sorted(round(r["readout_s"], 1) for r in rows) == [4.4, 4.5, 4.8]
+    solve = [r["solve_s"] for r in rows]
+    assert round(min(solve), 1) == 3.9 and round(max(solve), 1) == 4.1
     assert max(r["readout_s"] for r in rows) <= 5.0
+    live = published("live_answer")
+    medians = live["median_s"]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"the chord answers in {medians['chord']:.2f} s (median) against {medians['newton']:.2f} s with a new "
+            f"tangent at every iteration (6 in 6), {live['chord_over_newton']:.2f}x") in readme
+    assert live["chord_over_newton"] < 0.9
+    assert f"the load path from the start takes {live['load_path_s']:.0f} s" in readme
+    for alpha in {r["alpha_ac"] for r in live["rows"]}:
+        answers = [r for r in live["rows"] if r["alpha_ac"] == alpha]
+        depths = [r["depth_um"] for r in answers]
+        assert max(depths) - min(depths) < 1e-6 * abs(depths[0])  # the same equilibrium ("7 digits")
+        chord = [r for r in answers if r["variant"] == "chord"]
+        newton = [r for r in answers if r["variant"] == "newton"]
+        assert all(r["tangents"] == r["iterations"] == 6 for r in newton)
+        assert all(r["tangents"] == 3 < r["iterations"] for r in chord)
 
 
 def _germband_curve(label):

@@ -285,6 +285,10 @@ class Problem:
     # K's sparse Cholesky, kept from one Newton solve to the next: the matrix is re-assembled in place,
     # so its fill-reducing ordering holds and only the numbers are factorized again
     factorization: dict = field(default_factory=dict)
+    # 0: a new tangent at every Newton iteration; r in (0, 1): the tangent and its factorization kept
+    # while each full step reduces |r| by at least the factor r (a chord iteration), a new one
+    # otherwise (``newton``; the live amplitude slider's, LIVE_TANGENT_REUSE)
+    tangent_reuse: float = 0.0
 
     def residual(self, out) -> None:
         """The gradient of the Lagrangian at ``w`` into ``out`` (every dof, free or not)."""
@@ -774,8 +778,9 @@ def elastic_energy(problem) -> float:
     lam, mu = spec.lame
     Fa = problem.active.Fa
     Fm = (Id(3) + Grad(problem.displacement)) * Inv(Fa)
-    return Integrate((passive_stiffness(spec, problem.active) * Det(Fa) * energy_density(Fm, spec.material, lam, mu))
-                     * dx, problem.mesh)
+    # compiled: 0.08 s instead of 0.30 s on the VFI bean at P2, the same value to the last bit (measured)
+    density = passive_stiffness(spec, problem.active) * Det(Fa) * energy_density(Fm, spec.material, lam, mu)
+    return Integrate(density.Compile() * dx, problem.mesh)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -902,7 +907,11 @@ def _multiplier_dofs(problem) -> list[int]:
 def newton(problem, maxit: int, tol: float) -> NewtonResult:
     """Newton on the stationarity of the Lagrangian. Stops when |du . r| < tol (an energy),
     fails on a non-finite residual or after ``maxit`` iterations. The residual computed to accept
-    a damped step is the next iteration's (one residual per iteration, not two)."""
+    a damped step is the next iteration's (one residual per iteration, not two). With
+    ``problem.tangent_reuse`` = c > 0 the last tangent and its factorization are kept while the
+    previous step was taken whole and cut |r| by at least c (a chord step costs a residual and a
+    back-substitution instead of an assembly and a factorization); a damped step, or a slower
+    contraction, brings a new tangent."""
     from ngsolve import InnerProduct, Projector, TaskManager
     w = problem.w
     free = problem.fes.FreeDofs()
@@ -919,6 +928,8 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
     # by multipliers only), the rest of this solve goes to UMFPACK without factorizing K first
     method = LINEAR_SOLVER
     factor = problem.factorization.get("K")
+    timings.setdefault("tangents", 0)
+    solver, contracted = None, False  # (contracted: the last step was whole and cut |r| by tangent_reuse)
     for it in range(1, maxit + 1):
         with TaskManager():
             t0 = time.perf_counter()
@@ -929,13 +940,17 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
             t1 = time.perf_counter()
             if not math.isfinite(rnorm):
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
-            mat = problem.linearize()
-            t2 = time.perf_counter()
-            solver = SaddleSolver(mat, free, multipliers, method, factor)
-            t3 = time.perf_counter()
+            t2 = t3 = t1
+            if solver is None or not contracted:
+                mat = problem.linearize()
+                t2 = time.perf_counter()
+                solver = SaddleSolver(mat, free, multipliers, method, factor)
+                t3 = time.perf_counter()
+                timings["tangents"] += 1
+            fallbacks = solver.fallbacks  # (a kept solver counts on)
             solver.solve(r, du)
             factor = problem.factorization["K"] = solver.factor
-            timings["fallbacks"] += solver.fallbacks
+            timings["fallbacks"] += solver.fallbacks - fallbacks
             if solver.fallbacks:
                 method = "umfpack"
             t4 = time.perf_counter()
@@ -955,7 +970,8 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
             return NewtonResult(True, it, residuals, energies)
         # damping on the residual norm (a merit function valid at a saddle point, unlike the
         # energy): halve the update while |r| grows; near the solution the full step is taken
-        for _ in range(MAX_DAMPING):
+        contracted = False
+        for halving in range(MAX_DAMPING):
             with TaskManager():
                 problem.residual(trial)
                 trial.data = proj * trial
@@ -963,6 +979,7 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
             if math.isfinite(trial_norm) and trial_norm < rnorm:
                 r.data = trial  # the residual at the accepted w: the next iteration's
                 r_current = True
+                contracted = problem.tangent_reuse > 0 and halving == 0 and trial_norm <= problem.tangent_reuse * rnorm
                 break
             du.data *= 0.5
             w.vec.data += du
@@ -1038,7 +1055,8 @@ def measure(problem) -> dict:
 
 
 def solve_load_path(problem, steps: int | None = None, progress: bool = True, extra=None,
-                    start: State | None = None, behind: State | None = None) -> LoadPath:
+                    start: State | None = None, behind: State | None = None,
+                    start_record: dict | None = None) -> LoadPath:
     """Ramp the amplitudes from 0 (or a warm start's origin) to the targets in ``steps`` equal
     increments (the scene's mechanics.steps by default); a failed increment (no Newton
     convergence, a non-finite residual, det F <= 0) is halved from the last converged state, down
@@ -1048,7 +1066,8 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
     continues the path from its load instead of from 0; its amplitudes must be the path's at its
     load (``problem.amplitudes_at``). ``behind``: a converged state of the same path at a lower load
     than ``start`` (e.g. a warm start's neighbour), used only for the first step's predictor.
-    Raises :class:`MechanicsError` (with the record and the last converged state) when the
+    ``start_record``: the record of ``start``'s state from its own path (its measures and
+    ``extra``'s), reused for step 0 instead of measuring the same state again. Raises :class:`MechanicsError` (with the record and the last converged state) when the
     increment falls below min_step."""
     spec = problem.spec
     steps = steps or spec.steps
@@ -1068,11 +1087,16 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
                                  f"must be below the start's load {load!r}")
     history = []
     states = [problem.state(load)]
+    if start_record is not None and start is None:
+        raise ValueError("start_record without start: it is the record of the start's state")
+    measured = dict(start_record) if start_record is not None else measure(problem)
+    for key in ("step", "load", "amplitudes", "newton_iterations", "residuals", "energy_norms", "cutbacks", "wall_s"):
+        measured.pop(key, None)  # (the start's record on its own path)
     record0 = {"step": 0, "load": load, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
-               "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0, **measure(problem)}
+               "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0, **measured}
     if start is not None:
         record0["resumed"] = True
-    if extra:
+    if extra and start_record is None:
         record0.update(extra(problem))
     history.append(record0)
     increment, cutbacks = 1.0 / steps, 0

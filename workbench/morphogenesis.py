@@ -349,6 +349,11 @@ class LiveAnswer:
     path: "LoadPath | None"  # None: the state was solved already (no increment)
 
 
+# the live answer's Newton keeps its tangent while each step cuts the residual by this factor or more
+# (Problem.tangent_reuse: a chord step instead of an assembly and a factorization)
+LIVE_TANGENT_REUSE = 0.5
+
+
 class LivePath:
     """A solved load path that answers amplitude changes from its nearest converged state (a warm
     start, :meth:`workbench.mechanics.Problem.warm_start`) instead of re-ramping from the reference
@@ -433,10 +438,12 @@ class LivePath:
                               increments=0, seconds=time.perf_counter() - t0, path=None)
         increments = max(1, math.ceil(distance - 1e-9))
         problem, origin = base.warm_start(targets, start)
+        problem = dataclasses.replace(problem, tangent_reuse=LIVE_TANGENT_REUSE)
         measure = _measure(scene)
         try:
             path = solve_load_path(problem, steps=increments, progress=progress, start=origin,
-                                   behind=self._behind(start, targets, scales), extra=lambda p: measure(p, scene))
+                                   behind=self._behind(start, targets, scales), extra=lambda p: measure(p, scene),
+                                   start_record=self.records[index])
         except MechanicsError as exc:
             if exc.last_converged.load > 0:  # it got somewhere: keep that
                 self.states.append(exc.last_converged)
