@@ -1067,8 +1067,9 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
     load (``problem.amplitudes_at``). ``behind``: a converged state of the same path at a lower load
     than ``start`` (e.g. a warm start's neighbour), used only for the first step's predictor.
     ``start_record``: the record of ``start``'s state from its own path (its measures and
-    ``extra``'s), reused for step 0 instead of measuring the same state again. Raises :class:`MechanicsError` (with the record and the last converged state) when the
-    increment falls below min_step."""
+    ``extra``'s), reused for step 0 instead of measuring the same state again. Raises
+    :class:`MechanicsError` (with the record and the last converged state) when the increment
+    falls below min_step."""
     spec = problem.spec
     steps = steps or spec.steps
     tol = spec.newton_tol * spec.E * problem.reference_volume

@@ -200,10 +200,12 @@ class Morphogenesis:
                            f"points, more than the allowed {tolerance:.3g} µm (mechanics.contact_tolerance): raise "
                            f"mechanics.penalty (now {self.problem.penalty:.4g} Pa/µm)")
             elif deepest > tolerance:
-                # the penalty holds the points it acts at; the P2 surface bulges out between them
+                # the penalty holds the points it acts at, and the surface goes further out between
+                # them: too few points at the order-2p rule; with more, the P2 surface against a
+                # membrane as curved as its triangles are large (docs/theory.md §7.8)
                 worst = max(self.steps, key=lambda s: s["max_penetration_um"])
                 bonus = self.problem.spec.contact_quadrature_bonus
-                where = ", ".join(f"{c:.1f}" for c in worst.get("furthest_point_um", ()))
+                where = ", ".join(f"{c:.1f}" for c in worst["furthest_point_um"])
                 advice = ("raise mechanics.contact_quadrature_bonus (now 0; at 8 the quadrature points see where "
                           "the surface goes furthest)" if bonus == 0 else
                           f"refine the mesh where the shell presses there (mechanics.contact_quadrature_bonus is "
