@@ -1020,6 +1020,11 @@ def test_the_contact_rule_numbers_are_the_benchmarks():
     assert finer["iterations"] < 0.8 * gbe["iterations"] and finer["cutbacks"] == 0
     assert finer["max_penetration_quadrature_um"] > tolerance > stiffer["max_penetration_quadrature_um"]
     assert stiffer["max_penetration_um"] < finer["max_penetration_um"] < 0.5 * gbe["max_penetration_um"]
+    wide = next(r for r in all_rows if r["scene"] == "gbe_bean" and r.get("contact_quadrature_bonus") == 8
+                and r["ramp_over_h"] == 1e-3)  # the ramp's gain is the finer rule's already
+    assert wide["iterations"] >= finer["iterations"] - 5
+    assert f"at K = 8 and 1e-3 h the path takes {wide['iterations']} iterations and {wide['load_path_s']:.1f} s" in \
+        " ".join(theory.split())
     x, y, z = stiffer["furthest_point_um"]
     assert z < -230 and math.hypot(x, y) < 25  # on the posterior pole (the outer surface's end at -242.5 µm)
     for r in (finer, stiffer):
