@@ -55,7 +55,7 @@ def run(path: Path, ramp_over_h: float, upstream, rule: str = "gauss", bonus: in
 
     plain = load_scene(path)
     h = plain.geometry.h
-    penalty = (plain.mechanics.penalty or mechanics.DEFAULT_PENALTY * plain.mechanics.E / h) * penalty_factor
+    penalty = mechanics.contact_penalty(plain.mechanics, plain.geometry) * penalty_factor
     scene = load_scene(path, [f"mechanics.contact_ramp={ramp_over_h * h!r}", f"mechanics.contact_quadrature_bonus={bonus}",
                               f"mechanics.penalty={penalty!r}"])
     measure = invagination_depth if scene.active.kind == "vfi" else germ_band

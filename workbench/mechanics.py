@@ -56,7 +56,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["Problem", "State", "LoadPath", "NewtonResult", "build_problem", "solve_load_path", "newton",
            "load_state", "measure", "energy_density", "mixed_energy_density", "stress_pk1", "membrane_gap",
-           "contact_energy", "contact_pressure", "contact_ramp", "contact_measures", "enclosed_volume", "min_det", "elastic_energy",
+           "contact_energy", "contact_pressure", "contact_penalty", "contact_ramp", "contact_measures", "enclosed_volume", "min_det", "elastic_energy",
            "mean_displacement"]
 
 # extra quadrature order of the volume functional on the curved inner surface (measured on the bean,
@@ -576,7 +576,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
     # integration points, only into the surface form, whose linearization is added to the bulk's
     # matrix (Problem.linearize; the two forms' sparsity patterns differ)
     surface_terms_into = [f for f in (form if tangent_at_points is None else None, surface_form) if f is not None]
-    penalty = spec.penalty or DEFAULT_PENALTY * spec.E / g.h
+    penalty = contact_penalty(spec, g)
     tolerance = spec.contact_tolerance or DEFAULT_CONTACT_TOLERANCE * g.h
     ramp = contact_ramp(spec, g)
     if contact:
@@ -630,6 +630,11 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    displacement_form=displacement_form,
                    surface_form=surface_form,
                    timings={"build": time.perf_counter() - t0})
+
+
+def contact_penalty(spec: "MechanicsSpec", geometry: "Shell") -> float:
+    """The contact penalty in Pa/µm: mechanics.penalty, or DEFAULT_PENALTY E/h."""
+    return spec.penalty or DEFAULT_PENALTY * spec.E / geometry.h
 
 
 def contact_ramp(spec: "MechanicsSpec", geometry: "Shell") -> float:
@@ -941,7 +946,7 @@ def newton(problem, maxit: int, tol: float) -> NewtonResult:
             if not math.isfinite(rnorm):
                 return NewtonResult(False, it, residuals, energies, "non-finite residual (an element inverted?)")
             t2 = t3 = t1
-            if solver is None or not contracted:
+            if not contracted:  # (always at the first iteration, and without tangent_reuse)
                 mat = problem.linearize()
                 t2 = time.perf_counter()
                 solver = SaddleSolver(mat, free, multipliers, method, factor)
@@ -1090,11 +1095,11 @@ def solve_load_path(problem, steps: int | None = None, progress: bool = True, ex
     states = [problem.state(load)]
     if start_record is not None and start is None:
         raise ValueError("start_record without start: it is the record of the start's state")
-    measured = dict(start_record) if start_record is not None else measure(problem)
-    for key in ("step", "load", "amplitudes", "newton_iterations", "residuals", "energy_norms", "cutbacks", "wall_s"):
-        measured.pop(key, None)  # (the start's record on its own path)
     record0 = {"step": 0, "load": load, "amplitudes": problem.active.amplitudes(), "newton_iterations": 0,
-               "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0, **measured}
+               "residuals": [], "energy_norms": [], "cutbacks": 0, "wall_s": 0.0}
+    # the state's quantities: measured, or the start's record on its own path without that path's step
+    measured = measure(problem) if start_record is None else start_record
+    record0.update({key: value for key, value in measured.items() if key not in record0})
     if start is not None:
         record0["resumed"] = True
     if extra and start_record is None:
