@@ -25,7 +25,8 @@ Prints a table and writes benchmarks/results/contact_ramp.json (rows merged by s
 rule and bonus, and lattice). Two measurements of a fix for the surface bulging beyond the membrane
 between the default rule's points: ``--contact-rule vertices`` integrates the contact term with a
 rule that has the triangles' vertices among its points (mechanics.CONTACT_RULE), ``--contact-bonus
-K`` with NGSolve's rule of order 2p + K (mechanics.contact_quadrature_bonus). ``--lattice N``: the
+K`` with NGSolve's rule of order 2p + K (mechanics.contact_quadrature_bonus; without it K = 0, whatever
+the scene has: the rows compare rules, each row names its K). ``--lattice N``: the
 penetration measured on N points per edge (mechanics.PENETRATION_LATTICE; a finer rule needs a
 finer lattice to be seen between its points).
 """
@@ -148,7 +149,7 @@ if __name__ == "__main__":
     parser.add_argument("--contact-rule", default="gauss", choices=("gauss", "vertices"),
                         help="the contact term's rule (mechanics.CONTACT_RULE)")
     parser.add_argument("--contact-bonus", type=int, default=0,
-                        help="the contact rule's order above 2p (mechanics.contact_quadrature_bonus)")
+                        help="the contact rule's order above 2p (mechanics.contact_quadrature_bonus; default 0, not the scene's)")
     parser.add_argument("--lattice", type=int, default=None,
                         help="points per edge of the lattice the penetration is measured on (default: mechanics.PENETRATION_LATTICE)")
     parser.add_argument("--penalty-factor", type=float, default=1.0, help="the scene's contact penalty times this")

@@ -57,6 +57,13 @@ DEFAULT_ALPHA_Z = 1.8
 CURVES[f"default_scene_alpha_z_{DEFAULT_ALPHA_Z:g}"] = CURVES["neo_hookean_passive_0.1"] + [
     f"amplitudes.alpha_z={DEFAULT_ALPHA_Z!r}", f"amplitudes.alpha_theta={-DEFAULT_ALPHA_Z / (1 + DEFAULT_ALPHA_Z)!r}",
     f"mechanics.steps={round(DEFAULT_ALPHA_Z * STEPS)}"]
+# The curves that say what limits the band were traced with NGSolve's contact rule (order 2p), before
+# the scene took the finer one (mechanics.contact_quadrature_bonus = 8, docs/theory.md §7.8): they
+# keep it, so that they reproduce as stored (the rule moves the band by 0.3 %, not what stops it);
+# the default scene's own curve runs the scene's rule
+for _name in CURVES:
+    if not _name.startswith("default_scene"):
+        CURVES[_name] = ["mechanics.contact_quadrature_bonus=0"] + CURVES[_name]
 
 
 def curve_scene(overrides: list[str]):

@@ -70,7 +70,9 @@ def main(names, levels, ngsolve_quadrature=False):
                    "ndof": s["ndof_mechanics"], "completed": s["completed"],
                    "newton": s["newton_iterations_total"], "qoi_name": QOI[name], "qoi": s.get(QOI[name]),
                    "max_volume_rel_error": s.get("max_volume_rel_error"), "min_det_F": s["min_det_F"],
-                   "quadrature_bonus": scene.mechanics.quadrature_bonus, "wall_s": time.perf_counter() - t0,
+                   "quadrature_bonus": scene.mechanics.quadrature_bonus,
+                   "contact_quadrature_bonus": scene.mechanics.contact_quadrature_bonus,
+                   "wall_s": time.perf_counter() - t0,
                    "also": {k: float(s[k]) for k in ALSO.get(name, ()) if s.get(k) is not None},
                    "quadrature_check": s.get("quadrature_check"),
                    # how far the surface goes beyond the membrane, the path's maximum: on the lattice

@@ -27,9 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 SCENES = [ROOT / "geometries" / name for name in ("vfi_bean.toml", "vfi_bean_hard_yolk.toml", "gbe_bean.toml")]
 # the GBE as it was measured: the paper's uniform tissue at alpha_z = 1 in 10 steps (the scene's
-# defaults before its band was made to double; benchmarks/germband.py, curve neo_hookean, the same path)
+# defaults before its band was made to double and it took the finer contact rule; benchmarks/germband.py,
+# curve neo_hookean, the same path)
 OVERRIDES = {"gbe_bean": ["mechanics.passive_stiffness=1", "amplitudes.alpha_z=1.0", "amplitudes.alpha_theta=-0.5",
-                          "mechanics.steps=10"]}
+                          "mechanics.steps=10", "mechanics.contact_quadrature_bonus=0"]}
 VARIANTS = {"damped": None, "undamped": 0}  # None: the module's own MAX_DAMPING
 
 

@@ -24,8 +24,9 @@ GEOMETRIES = HERE.parent / "geometries"
 BASE = ["mechanics.steps=4"]
 # the GBE bean at the moderate amplitudes, the paper's SVK and its uniform tissue (the scene's
 # defaults before issue #11)
+# (with NGSolve's contact rule, as measured before the scene took the finer one: docs/theory.md §7.8)
 GBE_MODERATE = ["amplitudes.alpha_theta=-0.2", "amplitudes.alpha_z=0.25", "mechanics.material='svk'",
-                "mechanics.penalty=0.0", "mechanics.passive_stiffness=1"]
+                "mechanics.penalty=0.0", "mechanics.passive_stiffness=1", "mechanics.contact_quadrature_bonus=0"]
 # stress cases: the default min_step (1/256) allows 8 halvings of 25 Newton iterations each; 1/32
 # stops a case that cannot converge in minutes. The Newton budget stays at 25: the first increment
 # from the undeformed state needs 14 iterations even at alpha_ac = -0.004 (the contact set settles;

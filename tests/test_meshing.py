@@ -165,3 +165,20 @@ def test_local_sizes_at_folded_elements_remove_the_folds_at_a_fraction_of_the_el
     assert result.generation["curvature_safety"] == 1.5  # no global change of the sizes
     assert result.generation["local_sizes_at_folds"] >= 2
     assert base.ne <= result.mesh.ne < 1.1 * base.ne
+
+
+@pytest.mark.parametrize("data", [SPHERE75, {"kind": "bean", "mesh": {"min_layers": 1}}], ids=["sphere", "bean"])
+def test_the_task_manager_gives_netgen_the_same_mesh(data, monkeypatch):
+    """meshing.PARALLEL_MESHING (Netgen's optimization on NGSolve's task manager, or not) changes the
+    mesher's speed only: the same points, to the last bit, and the same elements
+    (benchmarks/parallel_meshing.py measures the speed both ways)."""
+    import numpy as np
+
+    from workbench import meshing
+    meshes = {}
+    for parallel in (True, False):
+        monkeypatch.setattr(meshing, "PARALLEL_MESHING", parallel)
+        mesh, _ = generate_mesh(scene_from_dict(dict(data, order=2)))
+        meshes[parallel] = (np.array([p.point for p in mesh.vertices]),
+                            sorted(tuple(sorted(v.nr for v in el.vertices)) for el in mesh.Elements()))
+    assert np.array_equal(meshes[True][0], meshes[False][0]) and meshes[True][1] == meshes[False][1]

@@ -172,14 +172,24 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
     hard = [rows[("vfi_bean_hard_yolk", d)] for d in ("P2, scene mesh", "P3", "P2, refined once")]
     assert [round(r["qoi"], 3) for r in hard] == [0.648, 0.699, 0.714] and {r["quadrature_bonus"] for r in hard} == {0}
     # the doubled band (gbe_bean.toml): the band's elongation in p and in the quadrature, the tip beside it
-    gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally")]
-    assert all(r["completed"] for r in gbe) and [r["quadrature_bonus"] for r in gbe] == [0, 2, 0]
+    gbe = [rows[("gbe_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally",
+                                           "P2, refined once")]
+    assert all(r["completed"] for r in gbe) and [r["quadrature_bonus"] for r in gbe] == [0, 2, 0, 0]
+    # every row with the scene's contact rule (49 points per triangle)
+    assert {r["contact_quadrature_bonus"] for r in gbe} == {load_scene(GEOMETRIES / "gbe_bean.toml").mechanics.contact_quadrature_bonus}
     assert all(r["qoi_name"] == "band_elongation_percent" and r["qoi"] > 100 for r in gbe)
     assert all(r["max_volume_rel_error"] < 1e-8 and r["min_det_F"] > 0.7 for r in gbe)  # the hard yolk held
-    assert gbe[2]["ndof"] == 46166 and ("gbe_bean", "P2, refined once") not in rows  # (README says it is not run)
+    assert gbe[2]["ndof"] == 46166 and gbe[3]["ndof"] == 100982 and gbe[3]["ne"] == 8 * gbe[0]["ne"]
     band = [r["qoi"] for r in gbe]
     shift = [r["also"]["posterior_tip_shift_um"] for r in gbe]
     assert abs(band[2] / band[0] - 1) < 0.05 and abs(band[1] / band[0] - 1) < 0.05  # the bar
+    # in h (the refined mesh) and in p: the band within 5 % of the refined mesh (all within 1.1 %), and
+    # the tip at the scene's quadrature (P2 3.6 %; the finer quadrature's P2 tip is 5.2 % further), P3 closer
+    assert all(r["rel_diff_to_refined"] < 0.05 for r in gbe)
+    assert all(gbe[i]["also_rel_diff_to_refined"]["posterior_tip_shift_um"] < 0.05 for i in (0, 2, 3))
+    assert gbe[2]["rel_diff_to_refined"] < gbe[0]["rel_diff_to_refined"]
+    # the refined mesh holds the surface closer to the membrane (docs/theory.md §7.8)
+    assert gbe[3]["contact"]["max_penetration_um"] < 0.5 * gbe[0]["contact"]["max_penetration_um"]
     check = gbe[0]["quadrature_check"]
     assert check["output"] == "posterior_tip_shift_um" and check["value"] == pytest.approx(shift[0], rel=1e-12)
     joined = " ".join(readme.split())
@@ -193,8 +203,23 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
             f"finer locally, 46 166 dofs) the band lengthens {band[2]:.2f} %, {100 * (band[2] / band[0] - 1):.1f} % "
             f"more than at P2, and the tip shift is {shift[2]:.2f} µm ({100 * (1 - shift[2] / shift[0]):.1f} % less)"
             ).replace("-", "−") in joined
+    fine = gbe[3]
+    assert (f"Refined once (1.0e5 dofs) the band lengthens {band[3]:.2f} % and the tip shift is {shift[3]:.2f} µm: P2 "
+            f"is within {100 * gbe[0]['rel_diff_to_refined']:.1f} % of it (the tip within "
+            f"{100 * gbe[0]['also_rel_diff_to_refined']['posterior_tip_shift_um']:.1f} %), P3 within "
+            f"{100 * gbe[2]['rel_diff_to_refined']:.1f} % ({100 * gbe[2]['also_rel_diff_to_refined']['posterior_tip_shift_um']:.2f} %)"
+            ).replace("-", "−") in joined
+    assert (f"The refined mesh also brings the surface to {1e3 * fine['contact']['max_penetration_um']:.0f} nm beyond the "
+            f"membrane ({1e3 * gbe[0]['contact']['max_penetration_um']:.0f} nm on the scene's mesh; "
+            f"{1e3 * fine['contact']['max_penetration_quadrature_um']:.0f} nm at the quadrature points)") in joined
+    assert (f"refined once, the surface goes {1e3 * fine['contact']['max_penetration_um']:.0f} nm beyond the membrane on "
+            f"the lattice and {1e3 * fine['contact']['max_penetration_quadrature_um']:.0f} nm at the quadrature points "
+            f"({1e3 * gbe[0]['contact']['max_penetration_um']:.0f} and "
+            f"{1e3 * gbe[0]['contact']['max_penetration_quadrature_um']:.0f} nm on the scene's mesh); at P3 (the folds "
+            f"made finer locally) {1e3 * gbe[2]['contact']['max_penetration_um']:.0f} and "
+            f"{1e3 * gbe[2]['contact']['max_penetration_quadrature_um']:.0f} nm") in " ".join(theory.split())
     assert (f"The doubled GBE band is converged with it ({band[0]:.2f} / {band[2]:.2f} % at P2 / P3, and "
-            f"{band[1]:.2f} % with 14 points)") in " ".join(theory.split())
+            f"{band[1]:.2f} % with 14 points; {band[3]:.2f} % on the mesh refined once)") in " ".join(theory.split())
     assert (f"| `gbe_bean.toml` | 4 points | tip shift {shift[0]:.2f} → {predicted:.2f} µm ({further(predicted)}) | "
             f"{shift[1]:.2f} µm ({further(shift[1])}) |").replace("-", "−") in theory
 
@@ -379,14 +404,30 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     regenerated = [r for r in fresh if r["value"] == "12.5"]
     others = [r for r in fresh if r["value"] != "12.5"]
     assert len(regenerated) == 1 and len(others) == 2
-    assert sorted(round(r["solve_s"], 1) for r in others) == [0.8, 0.9]
-    assert sorted(round(r["solve_and_view_s"], 1) for r in others) == [1.3, 1.4]
-    assert round(regenerated[0]["solve_s"], 1) == 1.2
+    solve = sorted(round(r["solve_s"], 1) for r in others)
+    view = sorted(round(r["solve_and_view_s"], 1) for r in others)
     for r in fresh:  # docs/performance.md's table
         assert (f"| {float(r['value']):g} | {r['solve_s']:.2f} | {r['solve_and_view_s']:.2f} | {r['readout_s']:.2f} | "
                 f"{r['picture_s']:.2f} |") in performance
-    assert ("re-solve 0.8-0.9 s in the kernel, 1.3-1.4 s with the 3D update, 1.2 s where a thinner shell's curved "
-            "elements fold and the mesh is made finer there, `mesh.curving = \"local\"`") in readme
+    assert (f"re-solve {solve[0]}-{solve[1]} s in the kernel, {view[0]}-{view[1]} s with the 3D update, "
+            f"{regenerated[0]['solve_s']:.1f} s where a thinner shell's curved elements fold and the mesh is made finer "
+            f"there, `mesh.curving = \"local\"`: over the 1.5 s goal") in flat
+    assert all(r["solve_s"] > 1.5 for r in fresh)  # (README says the goal is not met)
+    # benchmarks/parallel_meshing.py: docs/performance.md's table, the same mesh both ways
+    meshing = published("parallel_meshing")["rows"]
+    assert {r["condition"] for r in meshing} == {"quiet", "one busy process"} and all(r["same_mesh"] for r in meshing)
+    for r in meshing:
+        tets = f"{r['elements']:,}".replace(",", " ")
+        assert (f"| {r['condition']} | {r['mesh']} | {tets} | {r['parallel_s']:.2f} | {r['serial_s']:.2f} | "
+                f"{r['parallel_over_serial']:.2f} |") in performance, r
+    quiet = [r["parallel_over_serial"] for r in meshing if r["condition"] == "quiet"]
+    busy = [r["parallel_over_serial"] for r in meshing if r["condition"] != "quiet"]
+    assert max(quiet) < 1 < min(busy)
+    assert (f"On a quiet machine the task manager saves {100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} %. "
+            f"With one busy process beside it, it costs {100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} %") \
+        in " ".join(performance.split())
+    assert (f"{100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} % faster on a quiet machine, "
+            f"{100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} % slower beside a busy process") in flat
 
 # ---------------------------------------------------------------------------------------------
 # benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces
@@ -1023,6 +1064,10 @@ def test_the_contact_rule_numbers_are_the_benchmarks():
     wide = next(r for r in all_rows if r["scene"] == "gbe_bean" and r.get("contact_quadrature_bonus") == 8
                 and r["ramp_over_h"] == 1e-3)  # the ramp's gain is the finer rule's already
     assert wide["iterations"] >= finer["iterations"] - 5
+    assert (f"with the GBE's finer contact rule (below) a wider ramp gains nothing ({wide['iterations']} iterations "
+            f"instead of {finer['iterations']})") in readme
+    # the GBE scene runs the finer rule (its published paths with it: germband.json, the convergence rows)
+    assert load_scene(GEOMETRIES / "gbe_bean.toml").mechanics.contact_quadrature_bonus == finer["contact_quadrature_bonus"]
     assert f"at K = 8 and 1e-3 h the path takes {wide['iterations']} iterations and {wide['load_path_s']:.1f} s" in \
         " ".join(theory.split())
     x, y, z = stiffer["furthest_point_um"]

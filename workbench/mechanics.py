@@ -684,7 +684,7 @@ def enclosed_volume(problem) -> float:
 # points on its edges and inside it): the penalty acts at the surface's quadrature points, and the
 # surface goes furthest beyond the membrane between them, at the vertices for the order-2p rule
 # (measured: 8.5 nm at the vertices against 5.2 nm at the 6 points of the order-4 rule on the
-# hard-yolk VFI bean; 0.79 µm against 0.046 µm on the default GBE's path; n = 4 and 8 give the same
+# hard-yolk VFI bean; 0.79 µm against 0.046 µm on the GBE's path at that rule; n = 4 and 8 give the same
 # maxima on the default scenes to 1e-13, n = 32 no more on the hard-yolk bean). n = 8: as fine as
 # the points of a finer contact rule (mechanics.contact_quadrature_bonus = 8), docs/theory.md §7.8
 PENETRATION_LATTICE = 8

@@ -260,6 +260,12 @@ def check_element_budget(scene: Any, curvature_safety: float | None = None, maxh
     return estimate
 
 
+# Netgen's mesh optimization runs its loops on NGSolve's task manager (the same mesh, point for
+# point, on every scene in geometries/, measured): 12-17 % faster on a quiet machine with 2 cores
+# (medians of 5: the Table 1 ellipsoid 0.93 -> 0.81 s, the bean 0.67 -> 0.55 s, the segmented bean
+# 5.3 -> 3.9 s; benchmarks/parallel_meshing.py)
+PARALLEL_MESHING = True
+
 # meshes expected above this many elements are generated in a worker process (interruptible, and
 # stopped at a deadline); smaller ones in-process, where the worker's start would dominate
 WORKER_ELEMENTS = 50_000
@@ -367,13 +373,12 @@ def _netgen(shell, params: dict, restrictions: np.ndarray | None):
             raise MeshingError(f"{shell.kind} geometry {shell} is a given volume mesh: it cannot be remeshed "
                                "with local sizes (use uniform or bisection refinement)")
         return prebuilt
+    import contextlib
+
     from ngsolve import TaskManager
 
     geo = shell.csg()
-    # Netgen's mesh optimization runs its loops on NGSolve's task manager: 12-17 % faster on 2 cores
-    # (medians of 5: the Table 1 ellipsoid 0.93 -> 0.81 s, the bean 0.67 -> 0.55 s, the segmented
-    # bean 5.3 -> 3.9 s) and the same mesh, point for point (every scene in geometries/, measured)
-    with TaskManager():
+    with TaskManager() if PARALLEL_MESHING else contextlib.nullcontext():
         if restrictions is None:
             ngmesh = geo.GenerateMesh(**params)
         else:
