@@ -5,7 +5,7 @@ Run All on notebooks 01 (thickness slider: re-mesh and re-solve V3 at order 3, m
 03 (amplitude sliders: rescale precomputed unit displacements, redraw Fig. 2 and the 3D view) and
 06 (the VFI amplitude: one warm-started load increment from the nearest solved state, issue #11's
 goal <= 5 s).
-For each slider move: the seconds until the notebook's readout changes (the kernel's work and the
+For each slider move, after the page has been left idle for ``SETTLE_S``: the seconds until the notebook's readout changes (the kernel's work and the
 round trip) and until the 3D view's picture changes in the page (vtk.js has the new geometry), and
 the kernel-side seconds the readout itself reports. Goals (the browser-workbench issue): amplitude
 <= 0.3 s in the kernel, thickness re-solve <= 1.5 s.
@@ -26,6 +26,9 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 import browser as B  # noqa: E402
 
+# seconds the page is left idle before each move (measured: without it the first move after Run All
+# took up to 3.6 s in the kernel of notebook 01, the same move 1.3-1.9 s otherwise)
+SETTLE_S = 5.0
 MOVES = {
     "01_thickness_potential.ipynb": [("h [µm]", v) for v in ("20.0", "12.5", "10.0", "17.5")],
     "03_elementary_deformations.ipynb": [("alpha_el", v) for v in ("0.15", "0.05", "0.12")]
@@ -68,6 +71,9 @@ def main(names: list[str]):
                 output = page.locator(".jp-OutputArea-output", has=page.locator(".wb-readout")).last
                 frame = output.locator("iframe").first
                 for description, value in moves:
+                    # the page left to settle first: after Run All (and after a picture) vtk.js may still
+                    # be drawing in software on one of the 2 cores while the next move's kernel works
+                    page.wait_for_timeout(1000 * SETTLE_S)
                     readout_s, picture_s = B.move_and_time(page, frame, description, value)
                     readout = B.text_of(page, ".wb-readout")
                     row = {"notebook": name, "slider": description, "value": value, "run_all_s": run_all_s,

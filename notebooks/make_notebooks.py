@@ -74,9 +74,12 @@ is instant."""),
     new_code_cell("""import dataclasses, time
 import ipywidgets as widgets
 
-# the slider's resolution: one solve in about a second; where a thinner shell's curved elements
-# fold, the mesh is made finer there only (mesh.curving = "local"), not everywhere
-live_scene = scene.replace(order=min(scene.order, 3), mesh=dataclasses.replace(scene.mesh, curving="local"))
+# the slider's resolution: order 3; where a thinner shell's curved elements fold, the mesh is made
+# finer there only (mesh.curving = "local"), not everywhere; the middle surface and the 3D view on
+# one subdivision of each element instead of two (0.4-0.5 s less per move; max drift/h the same to
+# 5 digits, the max normal angle 1 % higher: docs/performance.md)
+live_scene = scene.replace(order=min(scene.order, 3), mesh=dataclasses.replace(scene.mesh, curving="local"),
+                           viz=dataclasses.replace(scene.viz, subdivision=1))
 h_slider = widgets.FloatSlider(value=scene.geometry.h, min=5.0, max=30.0, step=2.5, readout_format=".1f",
                                description="h [µm]", continuous_update=False)
 label = widgets.HTML()

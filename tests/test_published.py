@@ -411,8 +411,9 @@ def test_readme_default_run_numbers_are_the_benchmarks():
                 f"{r['picture_s']:.2f} |") in performance
     assert (f"re-solve {solve[0]}-{solve[1]} s in the kernel, {view[0]}-{view[1]} s with the 3D update, "
             f"{regenerated[0]['solve_s']:.1f} s where a thinner shell's curved elements fold and the mesh is made finer "
-            f"there, `mesh.curving = \"local\"`: over the 1.5 s goal") in flat
-    assert all(r["solve_s"] > 1.5 for r in fresh)  # (README says the goal is not met)
+            f"there, `mesh.curving = \"local\"`: over the 1.5 s goal there") in flat
+    # (README: the goal met but where the mesh is generated twice)
+    assert all(r["solve_s"] <= 1.5 for r in others) and regenerated[0]["solve_s"] > 1.5
     # benchmarks/parallel_meshing.py: docs/performance.md's table, the same mesh both ways
     meshing = published("parallel_meshing")["rows"]
     assert {r["condition"] for r in meshing} == {"quiet", "one busy process"} and all(r["same_mesh"] for r in meshing)
