@@ -5,9 +5,10 @@ Run All on notebooks 01 (thickness slider: re-mesh and re-solve V3 at order 3, m
 03 (amplitude sliders: rescale precomputed unit displacements, redraw Fig. 2 and the 3D view) and
 06 (the VFI amplitude: one warm-started load increment from the nearest solved state, issue #11's
 goal <= 5 s).
-For each slider move, after the page has been left idle for ``SETTLE_S``: the seconds until the notebook's readout changes (the kernel's work and the
-round trip) and until the 3D view's picture changes in the page (vtk.js has the new geometry), and
-the kernel-side seconds the readout itself reports. Goals (the browser-workbench issue): amplitude
+For each slider move, after the page has been left idle for ``SETTLE_S``: the seconds until the
+notebook's readout changes (the kernel's work and the round trip) and until the 3D view's picture
+changes in the page (vtk.js has the new geometry), and the kernel-side seconds the readout itself
+reports. Goals (the browser-workbench issue): amplitude
 <= 0.3 s in the kernel, thickness re-solve <= 1.5 s.
 
     python benchmarks/notebook_latency.py [NOTEBOOK ...]   # table, benchmarks/results/notebook_latency.json
@@ -26,8 +27,8 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 import browser as B  # noqa: E402
 
-# seconds the page is left idle before each move (measured: without it the first move after Run All
-# took up to 3.6 s in the kernel of notebook 01, the same move 1.3-1.9 s otherwise)
+# seconds the page is left idle before each move (measured on notebook 01: without it the first move
+# after Run All took up to 3.6 s in the kernel, vtk.js still drawing in software; with it 1.0-1.9 s)
 SETTLE_S = 5.0
 MOVES = {
     "01_thickness_potential.ipynb": [("h [µm]", v) for v in ("20.0", "12.5", "10.0", "17.5")],

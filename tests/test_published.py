@@ -424,11 +424,11 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     quiet = [r["parallel_over_serial"] for r in meshing if r["condition"] == "quiet"]
     busy = [r["parallel_over_serial"] for r in meshing if r["condition"] != "quiet"]
     assert max(quiet) < 1 < min(busy)
-    assert (f"On a quiet machine the task manager saves {100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} %. "
-            f"With one busy process beside it, it costs {100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} %") \
-        in " ".join(performance.split())
-    assert (f"{100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} % faster on a quiet machine, "
-            f"{100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} % slower beside a busy process") in flat
+    saved = f"{100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} %"  # (the quoted ranges)
+    cost = f"{100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} %"
+    assert (f"On a quiet machine the task manager saves {saved}. With one busy process beside it, it costs "
+            f"{cost}") in " ".join(performance.split())
+    assert f"{saved} faster on a quiet machine, {cost} slower beside a busy process" in flat
 
 # ---------------------------------------------------------------------------------------------
 # benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces

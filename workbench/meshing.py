@@ -6,6 +6,7 @@ Netgen parameters; it knows nothing of any particular shape. Lengths in µm; the
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -261,9 +262,9 @@ def check_element_budget(scene: Any, curvature_safety: float | None = None, maxh
 
 
 # Netgen's mesh optimization runs its loops on NGSolve's task manager (the same mesh, point for
-# point, on every scene in geometries/, measured): 12-17 % faster on a quiet machine with 2 cores
-# (medians of 5: the Table 1 ellipsoid 0.93 -> 0.81 s, the bean 0.67 -> 0.55 s, the segmented bean
-# 5.3 -> 3.9 s; benchmarks/parallel_meshing.py)
+# point, on every scene in geometries/, measured): the whole mesh stage 7-9 % faster on a quiet
+# machine with 2 cores, 27-65 % slower beside a busy process, the same in notebook 01's slider
+# (benchmarks/parallel_meshing.py, docs/performance.md)
 PARALLEL_MESHING = True
 
 # meshes expected above this many elements are generated in a worker process (interruptible, and
@@ -373,8 +374,6 @@ def _netgen(shell, params: dict, restrictions: np.ndarray | None):
             raise MeshingError(f"{shell.kind} geometry {shell} is a given volume mesh: it cannot be remeshed "
                                "with local sizes (use uniform or bisection refinement)")
         return prebuilt
-    import contextlib
-
     from ngsolve import TaskManager
 
     geo = shell.csg()
