@@ -58,8 +58,10 @@ CURVES = {
     # the spin about the AP axis left free (the stage's choice before it was pinned on the bean)
     "spin": [("svk contact, spin free", ["mechanics.fix_rotation='none'"], True, False),
              ("svk contact+yolk, spin free", ["mechanics.fix_rotation='none'"], True, True)],
+    # the default scene's path (geometries/vfi_bean.toml: its yolk, bulk and contact rules)
     "quadrature": [("svk contact+yolk K=10 Pa, quadrature +2",
-                    ["mechanics.yolk_bulk_modulus=10.0", "mechanics.quadrature_bonus=2"], True, True),
+                    ["mechanics.yolk_bulk_modulus=10.0", "mechanics.quadrature_bonus=2",
+                     "mechanics.contact_quadrature_bonus=4"], True, True),
                    ("neo-Hookean contact+yolk, quadrature +2",
                     ["mechanics.material='neo_hookean'", "mechanics.quadrature_bonus=2"], True, True)],
 }

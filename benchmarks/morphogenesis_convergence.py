@@ -8,7 +8,7 @@ gives the tetrahedra), at P3 with mesh.curving = local (only the folded elements
 one uniform refinement at P2 (h-refinement, each tetrahedron into 8), and at P2 with the bulk
 quadrature two orders higher than the scene's (``p2_quadrature``: is the scene's rule converged?).
 Each row records the bulk quadrature it ran with (``mechanics.quadrature_bonus``, docs/theory.md
-§7.7); ``--ngsolve-quadrature`` runs the levels with NGSolve's own rule (bonus 0) instead of the
+§7.7); ``--ngsolve-quadrature`` runs the levels with NGSolve's own rules (bulk and contact at bonus 0) instead of the
 scene's, as a series of its own (the label says so, and each series has its own refined row).
 The digits two levels share are the digits the closing note states.
 
@@ -60,6 +60,8 @@ def main(names, levels, ngsolve_quadrature=False):
                 bonus += 2
             if ngsolve_quadrature or level == "p2_quadrature":
                 overrides.append(f"mechanics.quadrature_bonus={bonus}")
+            if ngsolve_quadrature:  # NGSolve's contact rule too (order 2p), as the series was measured
+                overrides.append("mechanics.contact_quadrature_bonus=0")
             if ngsolve_quadrature:
                 label += NGSOLVE_QUADRATURE
             t0 = time.perf_counter()

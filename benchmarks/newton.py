@@ -17,8 +17,8 @@ and the yolk volume) run four ways in one process, alternating:
 All four refactorize K in place from one Newton iteration to the next (its ordering kept) and use
 the polynomial form of the volume flux. The default (folded) VFI path (geometries/vfi_bean.toml:
 8 steps to 60 % apical shortening, yolk K = 10 Pa, the bulk quadrature at order 4, 14 points per
-tetrahedron: mechanics.quadrature_bonus = 2) is run with the default, with ``bordered`` for the
-comparison, and with the default at NGSolve's own quadrature (``closed_form_ngsolve_quadrature``:
+tetrahedron: mechanics.quadrature_bonus = 2; with NGSolve's contact rule, ``PINNED``) is run with
+the default, with ``bordered`` for the comparison, and with the default at NGSolve's own quadrature (``closed_form_ngsolve_quadrature``:
 order 2, 4 points, docs/theory.md §7.7) for what the accurate quadrature costs. The hard-yolk scene
 has NGSolve's quadrature already, so there that variant repeats ``closed_form``: the run-to-run
 spread of one configuration in the same run. For each: the depth (the variants agree to round-off), Newton iterations, the
@@ -48,6 +48,9 @@ DEFAULT = "closed_form"
 # the default (folded) VFI path as well: the default against the symbolic tangent
 FOLDED = Path(__file__).resolve().parents[1] / "geometries" / "vfi_bean.toml"
 FOLDED_VARIANTS = ("bordered", "in_assembly", "closed_form", "closed_form_ngsolve_quadrature")
+# the folded path with NGSolve's contact rule (order 2p), as it was measured before the scene took
+# mechanics.contact_quadrature_bonus = 4: the variants differ in the bulk's tangent, not the contact's
+PINNED = {FOLDED: ["mechanics.contact_quadrature_bonus=0"]}
 # the folded path at NGSolve's quadrature (bonus 0): the default's tangent and solver
 VARIANTS["closed_form_ngsolve_quadrature"] = dict(VARIANTS["closed_form"], quadrature_bonus=0)
 
@@ -77,6 +80,7 @@ def run(variant: str, upstream) -> dict:
     n = problem.timings["newton"]
     its = n["iterations"]
     return {"variant": variant, "scene": scene.name, "quadrature_bonus": scene.mechanics.quadrature_bonus,
+            "contact_quadrature_bonus": scene.mechanics.contact_quadrature_bonus,
             "ndof": problem.fes.ndof, "iterations": its,
             "load_path_s": wall,
             "depth_um": invagination_depth(problem, scene)["invagination_depth_um"],
@@ -92,7 +96,7 @@ def main() -> None:
     args = parser.parse_args()
     upstream = {}
     for path in (SCENE, FOLDED):
-        scene = load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]'])
+        scene = load_scene(path, ['needs=["thickness_potential", "frames", "active_strain"]'] + PINNED.get(path, []))
         upstream[scene.name] = (scene, run_scene(scene, StageCache(), progress=False))
     plan = [(name, v) for name in upstream for v in (VARIANTS if name == "vfi_bean_hard_yolk" else FOLDED_VARIANTS)]
     best: dict = {}

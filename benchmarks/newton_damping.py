@@ -30,7 +30,10 @@ SCENES = [ROOT / "geometries" / name for name in ("vfi_bean.toml", "vfi_bean_har
 # defaults before its band was made to double and it took the finer contact rule; benchmarks/germband.py,
 # curve neo_hookean, the same path)
 OVERRIDES = {"gbe_bean": ["mechanics.passive_stiffness=1", "amplitudes.alpha_z=1.0", "amplitudes.alpha_theta=-0.5",
-                          "mechanics.steps=10", "mechanics.contact_quadrature_bonus=0"]}
+                          "mechanics.steps=10", "mechanics.contact_quadrature_bonus=0"],
+             # the folded furrow as it was measured, with NGSolve's contact rule (before the scene
+             # took mechanics.contact_quadrature_bonus = 4: what the damping does is not the rule's)
+             "vfi_bean": ["mechanics.contact_quadrature_bonus=0"]}
 VARIANTS = {"damped": None, "undamped": 0}  # None: the module's own MAX_DAMPING
 
 

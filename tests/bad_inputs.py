@@ -152,6 +152,7 @@ CASES = [
     (run("gbe_bean.toml", "mechanics.passive_stiffness=0"), 2, "mechanics.passive_stiffness = 0"),
     (run("gbe_bean.toml", "mechanics.contact_ramp=1"), 2, "mechanics.contact_ramp = 1.0 µm: at most 0.05 h"),
     (run("vfi_bean.toml", "mechanics.contact_quadrature_bonus=-2"), 2, "mechanics.contact_quadrature_bonus = -2"),
+    (run("vfi_bean.toml", "mechanics.tangent_reuse=1"), 2, "mechanics.tangent_reuse = 1"),
     (run("vfi_bean.toml", "amplitudes.alpha_ab=-1"), 2, "amplitudes.alpha_ab = -1"),
     (run("vfi_bean.toml", "mechanics.order=7"), 2, "mechanics.order = 7"),
     (run("vfi_bean.toml", "active.kind=gastrulation"), 2, "active.kind = 'gastrulation'"),

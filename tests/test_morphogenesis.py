@@ -784,8 +784,9 @@ def test_the_live_chord_iteration_reaches_the_same_state_with_fewer_tangents(vfi
     (LIVE_TANGENT_REUSE = 0.5, Problem.tangent_reuse): the same increment as above reaches the cold
     path's end state to the same 1e-6, assembling and factorizing fewer tangents than it takes
     iterations and no more than the cold step's Newton iterations (on the default VFI bean's
-    slider: 3 tangents in 13 iterations against 6 in 6, 3.3 s instead of 4.5 s, the same depth to 7
-    digits, measured). Step 0 is the start's own record, not measured again."""
+    slider: 3 and 2 tangents in 10 iterations against 6 in 6, 3.1 and 2.6 s instead of 4.2 and
+    4.7 s, the same depth to 7 digits; benchmarks/live_answer.py). Step 0 is the start's own
+    record, not measured again."""
     from workbench.morphogenesis import LIVE_TANGENT_REUSE, LivePath
 
     assert 0 < LIVE_TANGENT_REUSE < 1
@@ -805,6 +806,29 @@ def test_the_live_chord_iteration_reaches_the_same_state_with_fewer_tangents(vfi
     start = answer.path.steps[0]
     assert start["elastic_energy"] == m.steps[1]["elastic_energy"] and start["load"] == 0.0
     assert start["invagination_depth_um"] == m.steps[1]["invagination_depth_um"]
+
+
+def test_a_scene_s_tangent_reuse_takes_the_whole_path_to_the_same_state(vfi_bean):
+    """mechanics.tangent_reuse = 0.5 (a chord iteration on the whole load path, the scene's choice):
+    the fixture's two steps end at its end state to 1e-6 (Newton's stopping test is the same: the
+    energy norm |du . r| below the tolerance, whose square root is ~1e-8 of the state), with fewer
+    tangents than iterations (on the default VFI path: 49 tangents in 108 iterations against 75 in
+    75, 0.69x the time, the same depth to 8 digits; benchmarks/iteration_floor.py)."""
+    from workbench.mechanics import build_problem, solve_load_path
+
+    m = vfi_bean.morphogenesis
+    chord = load_scene(GEOMETRIES / "vfi_bean_hard_yolk.toml", ["mechanics.steps=2", "mechanics.tangent_reuse=0.5"])
+    problem = build_problem(m.problem.mesh, m.active, chord, targets=m.problem.targets, normal=m.problem.normal)
+    assert problem.tangent_reuse == 0.5 and m.problem.tangent_reuse == 0.0
+    try:
+        path = solve_load_path(problem, progress=False)
+        end = problem.w.vec.FV().NumPy().copy()
+    finally:
+        m.problem.restore(m.states[-1])  # (the active strain is the fixture's)
+    assert path.steps[-1]["load"] == 1.0
+    assert np.linalg.norm(end - m.states[-1].vector) < 1e-6 * np.linalg.norm(m.states[-1].vector)
+    newton = problem.timings["newton"]
+    assert newton["tangents"] < newton["iterations"]
 
 
 def test_a_warm_start_refuses_a_scene_that_changes_more_than_amplitudes(vfi_bean):
@@ -1019,7 +1043,9 @@ def test_the_default_scene_folds_the_furrow_one_thickness_deep():
     quadrature +2, the same path) to 1 % (the same mesh and steps: only the Newton tolerance's and
     the thread order's rounding differ), every state stable and uninverted, the yolk's volume change
     -p/K (~7 %); its quadrature check (order +2 again) moves the depth by less than 5 % (measured
-    +0.9 % by a whole path at 24 points), so it does not warn. ~100 s."""
+    +0.9 % by a whole path at 24 points), so it does not warn; at its contact rule (25 points per
+    triangle, mechanics.contact_quadrature_bonus = 4) the surface stays within the tolerance on the
+    lattice (measured 63 nm of 75), so the run does not warn of the membrane either. ~100 s."""
     from workbench.pipeline import StageCache, run_scene
     from workbench.stability import constrained_eigenvalues
     scene = load_scene(GEOMETRIES / "vfi_bean.toml")
@@ -1033,6 +1059,9 @@ def test_the_default_scene_folds_the_furrow_one_thickness_deep():
     check = summary["quadrature_check"]
     assert check["quadrature_bonus"] == 4 and abs(check["relative_change"]) < 0.05
     assert not any("quadrature" in w for w in res.morphogenesis.warnings())
+    tolerance = res.morphogenesis.problem.contact_tolerance
+    assert max(s["max_penetration_um"] for s in summary["steps"]) <= tolerance
+    assert not any("vitelline membrane" in w for w in res.morphogenesis.warnings())
     assert summary["min_det_F"] > 0.4
     last = summary["steps"][-1]
     assert last["volume_rel_error"] == pytest.approx(last["yolk_pressure_Pa"] / 10.0, rel=1e-6)

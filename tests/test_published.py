@@ -145,14 +145,44 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
     scene = [rows[("vfi_bean", d)] for d in ("P2, scene mesh", "P2, quadrature +2", "P3, folds made finer locally",
                                              "P2, refined once")]
     assert [r["quadrature_bonus"] for r in scene] == [2, 4, 2, 2] and all(r["completed"] for r in scene)
+    # the scene's contact rule (25 points per triangle): the surface within the tolerance at every level
+    vfi_scene = load_scene(GEOMETRIES / "vfi_bean.toml")
+    assert {r["contact_quadrature_bonus"] for r in scene} == {vfi_scene.mechanics.contact_quadrature_bonus} == {4}
+    assert all(r["contact"]["max_penetration_um"] < 5e-3 * vfi_scene.geometry.h for r in scene)
     assert [round(r["qoi"], 1) for r in scene] == [28.8, 29.1, 28.2, 28.4]
     assert [r["ne"] for r in scene] == [2524, 2524, 2564, 20192] and scene[3]["ndof"] == 100982
-    assert round(scene[0]["rel_diff_to_refined"], 3) == 0.017 and round(scene[2]["rel_diff_to_refined"], 3) == 0.006
+    assert round(scene[0]["rel_diff_to_refined"], 3) == 0.017 and round(scene[2]["rel_diff_to_refined"], 3) == 0.007
+    # the scene's quadrature check against the whole path at order +2 (README, docs/theory.md §7.7)
+    check, finer = scene[0]["quadrature_check"], scene[1]["qoi"]
+    assert check["quadrature_bonus"] == 4 and check["value"] == pytest.approx(scene[0]["qoi"], rel=1e-12)
+    quoted = (f"{check['value']:.2f} → {check['value'] + check['change']:.2f} µm ({100 * check['relative_change']:+.2f} %) "
+              f"| {finer:.2f} µm ({100 * (finer / scene[0]['qoi'] - 1):+.2f} %) |")
+    assert f"| `vfi_bean.toml` | 14 points | {quoted}" in (ROOT / "docs/theory.md").read_text(), quoted
+    assert (f"moves the depth {100 * check['relative_change']:+.2f} % ({check['value']:.2f} → "
+            f"{check['value'] + check['change']:.2f} µm; the whole path at 24 points gives {finer:.2f} µm)") in \
+        " ".join((ROOT / "README.md").read_text().split())
     assert all(r["rel_diff_to_refined"] < 0.05 for r in scene)  # the issue's bar
     assert abs(scene[1]["qoi"] / scene[0]["qoi"] - 1) < 0.01  # the quadrature converged (measured 0.9 %)
+    # README's and docs/theory.md §7.8's account of the scene's contact rule: K = 0's path (contact_ramp.json)
+    # against the scene's K = 4, and how far the surface goes beyond the membrane at each level
+    nm = [round(1e3 * r["contact"]["max_penetration_um"]) for r in scene]
+    readme_lines = (ROOT / "README.md").read_text()
+    points = round(1e3 * scene[0]["contact"]["max_penetration_quadrature_um"])
+    assert (f"the surface goes {nm[0]} nm beyond the membrane on the lattice and {points} nm at the quadrature points "
+            f"(75 nm allowed), {nm[2]} nm at P3 and {nm[3]} nm on the mesh refined once") in " ".join((ROOT / "README.md").read_text().split())
+    assert f"1.92 h deep, the surface at most {nm[0]} nm beyond the membrane; solves V3 only |" in readme_lines
+    before = next(r for r in published("contact_ramp")["rows"] if r["scene"] == "vfi_bean" and r["ramp_over_h"] == 1e-4
+                  and r.get("contact_quadrature_bonus") == 0 and r.get("penetration_lattice") == 8)
+    assert (f"The depth moved from {before['invagination_depth_um']:.3f} to {scene[0]['qoi']:.3f} µm "
+            f"({100 * (scene[0]['qoi'] / before['invagination_depth_um'] - 1):+.3f} %) and the path from "
+            f"{before['iterations']} to {scene[0]['newton']} Newton iterations; P3 (the folds made finer locally) ends at "
+            f"{scene[2]['qoi']:.3f} µm and the refined mesh at {scene[3]['qoi']:.3f} µm. The surface goes {nm[0]}, "
+            f"{nm[2]} and {nm[3]} nm beyond the membrane on the lattice at P2, P3 and refined once"
+            ) in " ".join((ROOT / "docs/theory.md").read_text().split())
     ngsolve = [rows[("vfi_bean", d + q)] for d in ("P2, scene mesh", "P3", "P3, folds made finer locally",
                                                      "P2, refined once")]
     assert [r["quadrature_bonus"] for r in ngsolve] == [0, 0, 0, 0]
+    assert {r["contact_quadrature_bonus"] for r in ngsolve} == {0}  # NGSolve's rules, bulk and contact
     assert [round(r["qoi"], 1) for r in ngsolve] == [19.3, 26.6, 27.0, 25.6]
     assert [r["ne"] for r in ngsolve] == [2524, 5466, 2564, 20192]
     # every NGSolve-rule level is below the converged depth; the default one by a third
@@ -164,7 +194,7 @@ def test_readme_morphogenesis_convergence_numbers_are_the_benchmarks():
                  "46 166 dofs) | 24 points | 28.2 µm |", "| P2 refined once (1.0e5 dofs) | 14 points | 28.4 µm |",
                  "| P2, the scene's mesh | NGSolve's 4 | 19.3 µm |",
                  "| P3 on the regenerated mesh (14 points) / P2 refined once (4 points) | NGSolve's | 26.6 / 25.6 µm |",
-                 "the default within 1.7 % of the refined mesh, P3 within 0.6 %"):
+                 "the default within 1.7 % of the refined mesh, P3 within 0.7 %"):
         assert line in readme, line
     for line in ("| the same | order 6, 24 points (b = 4) | 29.1 µm (+0.9 %) |", "| the same | 14 points (b = 2) | 28.4 µm |",
                  "| the same | order 6, 24 points (b = 2) | 28.2 µm |"):
@@ -515,7 +545,12 @@ def test_readme_furrow_numbers_are_the_benchmarks():
     # the 14-point bulk quadrature (docs/theory.md §7.7): the default scene's path folds half as deep
     # again, every state stable; the hard yolk still holds the furrow at the surface
     accurate = _furrow_curve("svk contact+yolk K=10 Pa, quadrature +2")
-    assert accurate["stopped"] == "completed" and accurate["overrides"][-1] == "mechanics.quadrature_bonus=2"
+    assert accurate["stopped"] == "completed"
+    # the default scene's path: its yolk, its bulk and contact rules (vfi_bean.toml)
+    default = load_scene(GEOMETRIES / "vfi_bean.toml").mechanics
+    assert accurate["overrides"][-3:] == [f"mechanics.yolk_bulk_modulus={default.yolk_bulk_modulus}",
+                                          f"mechanics.quadrature_bonus={default.quadrature_bonus}",
+                                          f"mechanics.contact_quadrature_bonus={default.contact_quadrature_bonus}"]
     assert round(accurate["rows"][-1]["depth_um"], 1) == 28.8 and round(accurate["rows"][-1]["depth_over_h"], 2) == 1.92
     assert round(accurate["rows"][-1]["yolk_pressure_Pa"] / 10.0, 3) == 0.067  # |dV|/V0 = p/K
     assert min(r["lowest_h2_over_E"] for r in accurate["rows"]) > 4e-3
@@ -589,6 +624,48 @@ def test_readme_newton_numbers_are_the_benchmarks():
             in " ".join(readme.split()))
 
 
+def test_the_iteration_floor_is_the_benchmarks():
+    """README's and docs/performance.md's floor under a Newton iteration, read back from
+    iteration_floor.json: the fastest factorization of K alone (NGSolve's or MKL PARDISO's) above
+    the issue's 0.15 s per iteration, and the chord iteration's path faster than full Newton's but
+    not within 20 s, at the same depth (Newton's tolerance: 1e-8 relative)."""
+    floor = published("iteration_floor")
+    rows = {(r["library"].split(" (")[0], r["phase"], r.get("threads"), r.get("task_manager")): r["seconds"]
+            for r in floor["rows"]}
+    ngsolve = rows[("NGSolve sparsecholesky", "numeric factorization (Update)", 2, True)]
+    pardiso = rows[("MKL PARDISO", "numeric factorization", None, None)]
+    assert floor["fastest_factorization_s"] == min(ngsolve, pardiso, rows[("NGSolve sparsecholesky",
+                                                                             "numeric factorization (Update)", 1, False)])
+    assert floor["fastest_factorization_s"] > floor["goal_s"]  # the budget is spent before the linearization
+    assert floor["iteration_floor_s"] > 4 * floor["goal_s"]
+    full, chord, _ = floor["load_paths"]
+    assert (full["tangent_reuse"], chord["tangent_reuse"]) == (0.0, 0.5)
+    assert full["tangents"] == full["iterations"] and chord["tangents"] < chord["iterations"]
+    assert chord["depth_um"] == pytest.approx(full["depth_um"], rel=1e-8)
+    assert full["load_path_s"] > chord["load_path_s"] > floor["goal_path_s"]
+    # the default path is the default scene's (its iterations are the convergence row's)
+    p2 = next(r for r in published("morphogenesis_convergence") if r["scene"] == "vfi_bean"
+              and r["discretization"] == "P2, scene mesh")
+    assert full["iterations"] == p2["newton"] and full["depth_um"] == pytest.approx(p2["qoi"], rel=1e-8)
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"NGSolve's takes {ngsolve:.3f} s and MKL PARDISO's {pardiso:.3f} s, so an iteration with a new tangent "
+            f"costs at least {floor['iteration_floor_s']:.2f} s") in readme
+    assert (f"takes the default VFI path in {chord['load_path_s']:.1f} s instead of {full['load_path_s']:.1f} s "
+            f"({chord['tangents']} tangents in {chord['iterations']} iterations, the same depth to 8 digits), still "
+            f"{chord['load_path_s'] / floor['goal_path_s']:.1f}x the 20 s goal") in readme
+    performance = (ROOT / "docs/performance.md").read_text()
+    for r in floor["load_paths"]:
+        assert (f"| {r['iterations']} | {r['tangents']} | {r['load_path_s']:.1f} | {r['seconds_per_iteration']:.3f} | "
+                f"{r['depth_um']:.4f} |") in performance
+    for r in floor["rows"]:
+        assert f"| {r['library']} | {r['phase']} |" in performance and f"| {r['seconds']:.3f} |" in performance
+    joined = " ".join(performance.split())
+    assert f"At least {floor['iteration_floor_s']:.2f} s per iteration: the fastest factorization ({floor['fastest_factorization_s']:.3f} s)" in joined
+    assert (f"The chord at 0.5 takes {chord['load_path_s'] / full['load_path_s']:.2f}x full Newton's time, the same "
+            f"depth to 8 digits. It is still {chord['load_path_s'] / floor['goal_path_s']:.1f}x the 20 s goal") in joined
+    assert f"On this VM it gains nothing: {pardiso:.3f} s against {ngsolve:.3f} s" in joined
+
+
 def test_newton_damping_finding():
     """docs/performance.md's first-step table, read back from newton_damping.json: with and without
     the damping each scene reaches the same equilibrium (Newton to 1e-16 E|Omega| both ways: 1e-12
@@ -604,7 +681,7 @@ def test_newton_damping_finding():
         assert damped["iterations_per_step"][2:] == undamped["iterations_per_step"][2:]
         for r, label in ((damped, "halvings (the default)"), (undamped, "none")):
             its = r["iterations_per_step"]
-            shown = f"`{scene}.toml`" + (" at r = 1, α_z = 1" if r["overrides"] else "")  # (the GBE's pinned path)
+            shown = f"`{scene}.toml`" + (" at r = 1, α_z = 1" if scene == "gbe_bean" else "")  # (the GBE's pinned path)
             assert (f"| {shown} | {label} | {r['iterations']} | {its[0]} | {' '.join(map(str, its[1:]))} "
                     f"| {r['load_path_s']:.1f} |") in doc, (scene, label)
     for scene in scenes[:2]:
@@ -636,34 +713,47 @@ def test_newton_damping_finding():
 
 def test_readme_slider_numbers_are_the_benchmarks():
     """README's notebook-06 slider numbers, read back from notebook_latency.json and
-    live_answer.json: three half-step moves, one warm increment each, the chord iteration's 12-13
-    Newton iterations with 3 tangents, readouts within the issue's 5 s; in one process the chord
-    0.75x full Newton's median, the same depths."""
+    live_answer.json: three half-step moves, one warm increment each, the chord iteration's 8-10
+    Newton iterations with 2-3 tangents, readouts within the issue's 5 s; in one process the chord
+    0.63x full Newton's median, the same depths; docs/theory.md §7.5's per-move medians."""
     import re
+    import statistics
     rows = [r for r in published("notebook_latency")["rows"] if r["notebook"] == "06_morphogenesis.ipynb"]
     assert len(rows) == 3 and all("in 1 increment(s)" in r["readout"] for r in rows)
     its = sorted(int(re.search(r"(\d+) Newton its \((\d+) tangents\)", r["readout"]).group(1)) for r in rows)
-    tangents = {int(re.search(r"Newton its \((\d+) tangents\)", r["readout"]).group(1)) for r in rows}
-    assert its[0] == 12 and its[-1] == 13 and tangents == {3}
-    assert sorted(round(r["readout_s"], 1) for r in rows) == [4.4, 4.5, 4.8]
+    tangents = sorted(int(re.search(r"Newton its \((\d+) tangents\)", r["readout"]).group(1)) for r in rows)
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    readouts = ", ".join(f"{r['readout_s']:.1f}" for r in rows[:-1]) + f" and {rows[-1]['readout_s']:.1f} s"
     solve = [r["solve_s"] for r in rows]
-    assert round(min(solve), 1) == 3.9 and round(max(solve), 1) == 4.1
-    assert max(r["readout_s"] for r in rows) <= 5.0
+    assert (f"in one increment of {its[0]}–{its[-1]} iterations with {tangents[0]}–{tangents[-1]} tangents: "
+            f"{readouts} from the move to the new readout in Chromium ({min(solve):.1f}–{max(solve):.1f} s of it in "
+            f"the kernel's solve") in readme
+    assert max(r["readout_s"] for r in rows) <= 5.0  # the issue's goal
     live = published("live_answer")
     medians = live["median_s"]
-    readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"the chord answers in {medians['chord']:.2f} s (median) against {medians['newton']:.2f} s with a new "
             f"tangent at every iteration (6 in 6), {live['chord_over_newton']:.2f}x") in readme
     assert live["chord_over_newton"] < 0.9
     assert f"the load path from the start takes {live['load_path_s']:.0f} s" in readme
-    for alpha in {r["alpha_ac"] for r in live["rows"]}:
+    theory = " ".join((ROOT / "docs/theory.md").read_text().split())
+    moves = sorted({r["alpha_ac"] for r in live["rows"]})  # (-0.065, -0.055)
+    median = {(v, a): statistics.median(r["seconds"] for r in live["rows"] if r["variant"] == v and r["alpha_ac"] == a)
+              for v in ("chord", "newton") for a in moves}
+    chord_tangents = [next(r["tangents"] for r in live["rows"] if r["variant"] == "chord" and r["alpha_ac"] == a)
+                      for a in moves]
+    chord_its = {r["iterations"] for r in live["rows"] if r["variant"] == "chord"}
+    assert len(chord_its) == 1
+    assert (f"{chord_tangents[0]} and {chord_tangents[1]} tangents in {chord_its.pop()} iterations instead of 6 in 6, "
+            f"{median[('chord', moves[0])]:.2f} and {median[('chord', moves[1])]:.2f} s instead of "
+            f"{median[('newton', moves[0])]:.2f} and {median[('newton', moves[1])]:.2f} s (medians)") in theory
+    for alpha in moves:
         answers = [r for r in live["rows"] if r["alpha_ac"] == alpha]
         depths = [r["depth_um"] for r in answers]
         assert max(depths) - min(depths) < 1e-6 * abs(depths[0])  # the same equilibrium ("7 digits")
         chord = [r for r in answers if r["variant"] == "chord"]
         newton = [r for r in answers if r["variant"] == "newton"]
         assert all(r["tangents"] == r["iterations"] == 6 for r in newton)
-        assert all(r["tangents"] == 3 < r["iterations"] for r in chord)
+        assert all(r["tangents"] < r["iterations"] for r in chord)  # tangents kept
 
 
 def _germband_curve(label):
@@ -1081,9 +1171,15 @@ def test_the_contact_rule_numbers_are_the_benchmarks():
         line = f"| {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} | "
         cells = f"| {1e3 * r['max_penetration_quadrature_um']:.1f} nm | {pen} |"
         assert line in theory and cells in theory, (r["scene"], r["contact_quadrature_bonus"], line, cells)
-    assert (f"goes {1e3 * vfi[2]['max_penetration_um']:.0f} nm beyond the membrane, within the tolerance, in "
-            f"{vfi[2]['iterations']} Newton iterations ({vfi[0]['iterations']} at the default)") in readme
-    assert (f"the germ band {1e3 * finer['max_penetration_um']:.0f} nm ({1e3 * finer['max_penetration_quadrature_um']:.0f} nm "
+    assert (f"the folded furrow goes {1e3 * vfi[1]['max_penetration_um']:.0f} nm beyond the membrane, within the "
+            f"tolerance, in {vfi[1]['iterations']} Newton iterations ({vfi[0]['iterations']} at NGSolve's rule) and the "
+            f"same time, and at 8 (49 points) {1e3 * vfi[2]['max_penetration_um']:.0f} nm in {vfi[2]['iterations']} "
+            f"iterations") in readme
+    assert abs(vfi[1]["load_path_s"] / vfi[0]["load_path_s"] - 1) < 0.05  # "the same time" (measured -1 %)
+    # the VFI scene runs K = 4, within the tolerance (its published paths with it: the convergence rows)
+    assert load_scene(GEOMETRIES / "vfi_bean.toml").mechanics.contact_quadrature_bonus == vfi[1]["contact_quadrature_bonus"]
+    assert vfi[1]["max_penetration_um"] < tolerance
+    assert (f"germ band goes {1e3 * finer['max_penetration_um']:.0f} nm ({1e3 * finer['max_penetration_quadrature_um']:.0f} nm "
             f"at the quadrature points, where a stiffer penalty is needed) in {finer['iterations']} iterations instead of "
             f"{gbe['iterations']}, {gbe['load_path_s'] / finer['load_path_s']:.1f}x faster; at 10x the penalty what is "
             f"left, {1e3 * stiffer['max_penetration_um']:.0f} nm") in readme

@@ -287,7 +287,7 @@ class Problem:
     factorization: dict = field(default_factory=dict)
     # 0: a new tangent at every Newton iteration; r in (0, 1): the tangent and its factorization kept
     # while each full step reduces |r| by at least the factor r (a chord iteration), a new one
-    # otherwise (``newton``; the live amplitude slider's, LIVE_TANGENT_REUSE)
+    # otherwise (``newton``; mechanics.tangent_reuse, and the live amplitude slider's LIVE_TANGENT_REUSE)
     tangent_reuse: float = 0.0
 
     def residual(self, out) -> None:
@@ -628,7 +628,7 @@ def build_problem(mesh: "Mesh", active: "ActiveStrain", scene: Any, targets: Map
                    poles=tuple(poles), normal=normal, yolk_compliance=compliance, rigid_form=rigid_form,
                    bulk_residual=bulk_residual, tangent_at_points=tangent_at_points,
                    displacement_form=displacement_form,
-                   surface_form=surface_form,
+                   surface_form=surface_form, tangent_reuse=spec.tangent_reuse,
                    timings={"build": time.perf_counter() - t0})
 
 

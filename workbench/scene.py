@@ -447,7 +447,10 @@ class MechanicsSpec:
     ``bonus_intorder``; 0: its rule, 4 points per tetrahedron at P2, exact for linear elasticity on
     straight elements only; docs/theory.md §7.7). Load path:
     ``steps`` equal increments of the amplitudes, halved on failure down to ``min_step``; Newton
-    stops when |du . r| < ``newton_tol`` E |Omega|. ``resume_from``: a state file (a stopped run's
+    stops when |du . r| < ``newton_tol`` E |Omega|; ``tangent_reuse`` c in (0, 1) keeps the tangent
+    and its factorization while each whole step cuts the residual by c (a chord iteration: the
+    default path at 0.5 in 0.69x the time, the same answer; docs/performance.md), 0 a new tangent
+    at every iteration. ``resume_from``: a state file (a stopped run's
     ``last_converged.npz``; relative paths from the scene file) the path continues from instead of
     from 0, to the answer of an uninterrupted run (``workbench run SCENE --resume FILE``)."""
 
@@ -470,6 +473,7 @@ class MechanicsSpec:
     min_step: float = 1.0 / 256
     newton_tol: float = 1e-16
     newton_maxit: int = 25
+    tangent_reuse: float = 0.0
     frames: int = 4
     resume_from: str = ""
 
@@ -517,6 +521,9 @@ class MechanicsSpec:
             raise SceneError(f"mechanics.newton_tol = {self.newton_tol!r}: must be in (0, 1e-3)")
         if not 2 <= self.newton_maxit <= 200:
             raise SceneError(f"mechanics.newton_maxit = {self.newton_maxit!r}: must be 2..200")
+        if not 0 <= self.tangent_reuse < 1:  # (1 or more would keep a tangent that does not converge)
+            raise SceneError(f"mechanics.tangent_reuse = {self.tangent_reuse!r}: the residual's reduction that keeps "
+                             "the tangent must be in [0, 1) (0: a new tangent at every Newton iteration)")
         if not 0 <= self.frames <= 100:
             raise SceneError(f"mechanics.frames = {self.frames!r}: must be 0..100")
         if self.resume_from:
