@@ -14,7 +14,7 @@ path in <= 20 s).
      triangle): the analysis, the numeric factorization, one solve and its relative residual;
    - the linearization (``problem.linearize``) and one residual (``problem.residual``).
 2. The scene's whole load path (8 steps) with a new tangent at every Newton iteration (the
-   default) and with the chord iteration (``Problem.tangent_reuse``: the tangent and its
+   default) and with the chord iteration (``mechanics.tangent_reuse``: the tangent and its
    factorization kept while each whole step cuts the residual by that factor, docs/theory.md §7.5)
    at 0.5 and 0.25: Newton iterations, tangents, wall seconds, seconds per iteration, the depth.
 
@@ -35,7 +35,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 SCENE = ROOT / "geometries" / "vfi_bean.toml"
 GOAL_S = 0.15  # issue #11: seconds per Newton iteration at about 15 000 dofs
 GOAL_PATH_S = 20.0  # issue #11: the default VFI load path
-CHORD = (0.0, 0.5, 0.25)  # Problem.tangent_reuse: 0 a new tangent at every iteration
+CHORD = (0.0, 0.5, 0.25)  # mechanics.tangent_reuse: 0 a new tangent at every iteration
 
 
 def best(f, repeats: int) -> float:
@@ -56,7 +56,7 @@ def ngsolve_rows(mat, inner, repeats: int) -> list[dict]:
     factor = mat.Inverse(inner, inverse="sparsecholesky")
     first = time.perf_counter() - t0
     rows = [{"library": "NGSolve sparsecholesky", "phase": "first factorization (ordering, symbolic, numeric)",
-             "threads": 1, "seconds": first}]
+             "threads": 1, "task_manager": False, "seconds": first}]
     rows.append({"library": "NGSolve sparsecholesky", "phase": "numeric factorization (Update)", "threads": 1,
                  "task_manager": False, "seconds": best(factor.Update, repeats)})
     for threads in (1, 2):
@@ -109,16 +109,16 @@ def pardiso_rows(mat, inner, repeats: int) -> list[dict]:
 
 
 def path_rows(res, scene) -> list[dict]:
-    """The scene's load path from the start, once per tangent reuse factor (a fresh problem each)."""
+    """The scene's load path from the start, once per mechanics.tangent_reuse (a fresh problem each)."""
     import dataclasses
 
     from workbench import mechanics
     from workbench.morphogenesis import invagination_depth
     rows = []
     for reuse in CHORD:
-        problem = mechanics.build_problem(res.mesh.mesh, res.active, scene, targets=scene.active_targets(),
+        chord = scene.replace(mechanics=dataclasses.replace(scene.mechanics, tangent_reuse=reuse))
+        problem = mechanics.build_problem(res.mesh.mesh, res.active, chord, targets=chord.active_targets(),
                                           normal=res.frames.normal)
-        problem = dataclasses.replace(problem, tangent_reuse=reuse)
         t0 = time.perf_counter()
         path = mechanics.solve_load_path(problem, progress=False)
         wall = time.perf_counter() - t0

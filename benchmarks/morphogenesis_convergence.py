@@ -8,8 +8,9 @@ gives the tetrahedra), at P3 with mesh.curving = local (only the folded elements
 one uniform refinement at P2 (h-refinement, each tetrahedron into 8), and at P2 with the bulk
 quadrature two orders higher than the scene's (``p2_quadrature``: is the scene's rule converged?).
 Each row records the bulk quadrature it ran with (``mechanics.quadrature_bonus``, docs/theory.md
-§7.7); ``--ngsolve-quadrature`` runs the levels with NGSolve's own rules (bulk and contact at bonus 0) instead of the
-scene's, as a series of its own (the label says so, and each series has its own refined row).
+§7.7) and the contact's (``mechanics.contact_quadrature_bonus``, §7.8); ``--ngsolve-quadrature``
+runs the levels with NGSolve's own rules (bulk and contact at bonus 0) instead of the scene's, as
+a series of its own (the label says so, and each series has its own refined row).
 The digits two levels share are the digits the closing note states.
 
     python benchmarks/morphogenesis_convergence.py [SCENE ...] [--levels p2,p3,refined] [--ngsolve-quadrature]

@@ -18,8 +18,9 @@ All four refactorize K in place from one Newton iteration to the next (its order
 the polynomial form of the volume flux. The default (folded) VFI path (geometries/vfi_bean.toml:
 8 steps to 60 % apical shortening, yolk K = 10 Pa, the bulk quadrature at order 4, 14 points per
 tetrahedron: mechanics.quadrature_bonus = 2; with NGSolve's contact rule, ``PINNED``) is run with
-the default, with ``bordered`` for the comparison, and with the default at NGSolve's own quadrature (``closed_form_ngsolve_quadrature``:
-order 2, 4 points, docs/theory.md §7.7) for what the accurate quadrature costs. The hard-yolk scene
+the default, with ``bordered`` for the comparison, and with the default at NGSolve's own quadrature
+(``closed_form_ngsolve_quadrature``: order 2, 4 points, docs/theory.md §7.7) for what the accurate
+quadrature costs. The hard-yolk scene
 has NGSolve's quadrature already, so there that variant repeats ``closed_form``: the run-to-run
 spread of one configuration in the same run. For each: the depth (the variants agree to round-off), Newton iterations, the
 seconds per iteration in residual, linearization, factorization and solve, and the load path's

@@ -1136,7 +1136,7 @@ def test_the_contact_rule_numbers_are_the_benchmarks():
     rows = {(r["scene"], r["contact_quadrature_bonus"], r["penalty_factor"]): r for r in all_rows
             if r.get("penetration_lattice") == 8 and r["contact_rule"] == "gauss" and r["ramp_over_h"] == 1e-4}
     assert set(rows) == {("vfi_bean", 0, 1.0), ("vfi_bean", 4, 1.0), ("vfi_bean", 8, 1.0), ("gbe_bean", 0, 1.0),
-                         ("gbe_bean", 8, 1.0), ("gbe_bean", 8, 10.0)}
+                         ("gbe_bean", 8, 1.0), ("gbe_bean", 8, 2.5), ("gbe_bean", 8, 5.0), ("gbe_bean", 8, 10.0)}
     tolerance = 5e-3 * load_scene(GEOMETRIES / "gbe_bean.toml").geometry.h
     for scene in ("vfi_bean", "gbe_bean"):  # the finer lattice finds the same maxima at the order-2p rule
         assert rows[(scene, 0, 1.0)]["max_penetration_um"] == pytest.approx(table[(scene, 1e-4)]["max_penetration_um"],
@@ -1161,12 +1161,31 @@ def test_the_contact_rule_numbers_are_the_benchmarks():
     assert load_scene(GEOMETRIES / "gbe_bean.toml").mechanics.contact_quadrature_bonus == finer["contact_quadrature_bonus"]
     assert f"at K = 8 and 1e-3 h the path takes {wide['iterations']} iterations and {wide['load_path_s']:.1f} s" in \
         " ".join(theory.split())
+    # the GBE's penalty between 1x and 10x: the quadrature points' peak falls to the tolerance at 5x
+    # (75.4 nm against 75 nm, measured), the lattice's less (the mesh's), Newton takes more iterations
+    ladder = [rows[("gbe_bean", 8, f)] for f in (1.0, 2.5, 5.0, 10.0)]
+    points = [r["max_penetration_quadrature_um"] for r in ladder]
+    lattice = [r["max_penetration_um"] for r in ladder]
+    its = [r["iterations"] for r in ladder]
+    assert points == sorted(points, reverse=True) and lattice == sorted(lattice, reverse=True) and its == sorted(its)
+    assert points[2] == pytest.approx(tolerance, rel=0.02) and points[3] < tolerance < points[1]
+    assert lattice[3] / lattice[0] > points[3] / points[0]  # the lattice's falls less
+    joined_theory = " ".join(theory.split())
+    assert (f"the quadrature points' peak falls from {1e3 * points[0]:.0f} nm at 200 E/h to {1e3 * points[1]:.0f}, "
+            f"{1e3 * points[2]:.0f} and {1e3 * points[3]:.0f} nm at 500, 1000 and 2000 E/h (the tolerance is 75 nm: "
+            f"1000 E/h just misses it), at {its[0]}, {its[1]}, {its[2]} and {its[3]} Newton iterations") in joined_theory
+    assert (f"The lattice's maximum falls less ({', '.join(f'{1e3 * v:.0f}' for v in lattice)} nm)") in joined_theory
+    assert max(abs(r["band_elongation_percent"] / ladder[0]["band_elongation_percent"] - 1) for r in ladder) < 1e-3
+    assert max(abs(r["posterior_tip_shift_um"] / ladder[0]["posterior_tip_shift_um"] - 1) for r in ladder) < 2.5e-3
+    assert (f"5x the penalty brings the points to {1e3 * points[2]:.0f} nm and 10x to {1e3 * points[3]:.0f} nm, in "
+            f"{100 * (its[2] / its[0] - 1):.0f} % and {100 * (its[3] / its[0] - 1):.0f} % more Newton iterations; what "
+            f"stays beyond the membrane between them, {1e3 * lattice[2]:.0f} and {1e3 * lattice[3]:.0f} nm") in readme
     x, y, z = stiffer["furthest_point_um"]
     assert z < -230 and math.hypot(x, y) < 25  # on the posterior pole (the outer surface's end at -242.5 µm)
     for r in (finer, stiffer):
         assert abs(r["band_elongation_percent"] / gbe["band_elongation_percent"] - 1) < 0.0035
         assert abs(r["posterior_tip_shift_um"] / gbe["posterior_tip_shift_um"] - 1) < 0.008
-    for r in vfi + [gbe, finer, stiffer]:
+    for r in vfi + [gbe] + ladder:
         pen = f"{1e3 * r['max_penetration_um']:.1f} nm" if r["scene"] == "vfi_bean" else f"{1e3 * r['max_penetration_um']:.0f} nm"
         line = f"| {r['iterations']} | {r['cutbacks']} | {r['load_path_s']:.1f} | "
         cells = f"| {1e3 * r['max_penetration_quadrature_um']:.1f} nm | {pen} |"
