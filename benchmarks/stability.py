@@ -1,5 +1,7 @@
 """Stability report of the morphogenesis stage (issue 5): one row per case, converged or not,
-Newton iterations, the quantity of interest, wall time. Base case: geometries/vfi_bean_hard_yolk.toml
+Newton iterations, how far the surface goes beyond the vitelline membrane (on the lattice with the
+vertices, and at the contact's quadrature points: docs/theory.md §7.8), the quantity of interest,
+wall time. Base case: geometries/vfi_bean_hard_yolk.toml
 (reduced VFI, SVK, contact, yolk volume) with 4 load steps; the default VFI load path's time and
 where it goes is the first row.
 
@@ -74,6 +76,9 @@ def run_case(label, scene_name, overrides):
                steps=len(s["steps"]) - 1, cutbacks=sum(st["cutbacks"] for st in s["steps"]),
                ndof=s["ndof_mechanics"], min_det_F=s["min_det_F"],
                max_volume_rel_error=s.get("max_volume_rel_error"), max_penetration_um=s.get("max_penetration_um"),
+               # (the lattice's maximum, with the vertices, and the contact's quadrature points': docs/theory.md §7.8)
+               max_penetration_quadrature_um=max((st["max_penetration_quadrature_um"] for st in s["steps"]
+                                                  if "max_penetration_quadrature_um" in st), default=None),
                yolk_pressure_Pa=s.get("yolk_pressure_Pa"), degenerate_fraction=s.get("degenerate_fraction"),
                timings={k: v for k, v in s["timings"].items()}, wall_s=time.perf_counter() - t0)
     for key in ("invagination_depth_um", "posterior_tip_percent_el"):
@@ -92,17 +97,18 @@ def run_case(label, scene_name, overrides):
 def main(groups):
     rows = []
     print(f"{'case':36s} {'conv':>5s} {'load':>6s} {'Newton':>6s} {'cuts':>4s} {'ndof':>7s} "
-          f"{'min detF':>8s} {'pen. um':>8s} {'wall s':>7s}  quantity of interest")
+          f"{'min detF':>8s} {'pen. um':>8s} {'at q.p.':>8s} {'wall s':>7s}  quantity of interest")
     for group in groups:
         for label, scene_name, overrides in CASES[group]:
             row = run_case(label, scene_name, overrides)
             row["group"] = group
             rows.append(row)
             if "newton" in row:
-                pen = row["max_penetration_um"]
+                pen, held = (float("nan") if row[k] is None else row[k]
+                             for k in ("max_penetration_um", "max_penetration_quadrature_um"))
                 print(f"{label:36s} {str(row['converged']):>5s} {row['final_load']:6.3f} {row['newton']:6d} "
                       f"{row['cutbacks']:4d} {row['ndof']:7d} {row['min_det_F']:8.4f} "
-                      f"{pen if pen is not None else float('nan'):8.2e} {row['wall_s']:7.1f}  {row.get('qoi', '')}")
+                      f"{pen:8.2e} {held:8.2e} {row['wall_s']:7.1f}  {row.get('qoi', '')}")
             if "error" in row:
                 print(f"{'':36s} stopped: {row['error'][:160]}")
             sys.stdout.flush()

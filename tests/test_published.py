@@ -756,6 +756,23 @@ def test_readme_slider_numbers_are_the_benchmarks():
         assert all(r["tangents"] < r["iterations"] for r in chord)  # tangents kept
 
 
+def test_readme_notebook_03_slider_numbers_are_the_benchmarks():
+    """README's benchmark list quotes notebook 03's amplitude sliders from notebook_latency.json:
+    the medians of the 3D view in the kernel and of the picture in the page per slider, and the
+    range of Fig. 2's time in the kernel over the moves."""
+    latency = published("notebook_latency")
+    medians = [v for k, v in latency["summary"].items() if k.startswith("03_elementary_deformations.ipynb")]
+    rows = [r for r in latency["rows"] if r["notebook"] == "03_elementary_deformations.ipynb"]
+    assert len(medians) == 2 and {m["kernel_measure"] for m in medians} == {"view_s"} and len(rows) == 6
+    kernel = sorted(m["kernel_median_s"] for m in medians)
+    picture = sorted(m["picture_median_s"] for m in medians)
+    figure = [r["figure_s"] for r in rows]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"notebook 03's amplitude sliders {kernel[0]:.2f}–{kernel[1]:.2f} s in the kernel for the 3D view "
+            f"({min(figure):.2f}–{max(figure):.2f} s for Fig. 2) and {picture[0]:.1f}–{picture[1]:.1f} s to the "
+            f"picture in the page") in readme
+
+
 def _germband_curve(label):
     return next(c for c in published("germband")["curves"] if c["curve"] == label)
 
