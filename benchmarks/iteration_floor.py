@@ -153,8 +153,7 @@ def main(repeats: int, paths: bool) -> None:
     for d in mechanics._multiplier_dofs(problem):
         inner[d] = False
     nnz = len(mat.COO()[0])
-    rows = ngsolve_rows(mat, inner, repeats) + pardiso_rows(mat, inner, repeats)
-    ngsolve.SetNumThreads(2)
+    rows = ngsolve_rows(mat, inner, repeats) + pardiso_rows(mat, inner, repeats)  # (ends at 2 threads)
     rows += [{"library": "workbench", "phase": "linearization (problem.linearize)", "threads": 2, "seconds": linearize},
              {"library": "workbench", "phase": "residual (problem.residual)", "threads": 2, "seconds": residual}]
     print(f"{scene.name}: {problem.fes.ndof} dofs, K {inner.NumSet()} x {inner.NumSet()}, Newton matrix {nnz} nonzeros")

@@ -77,8 +77,7 @@ def run_case(label, scene_name, overrides):
                ndof=s["ndof_mechanics"], min_det_F=s["min_det_F"],
                max_volume_rel_error=s.get("max_volume_rel_error"), max_penetration_um=s.get("max_penetration_um"),
                # (the lattice's maximum, with the vertices, and the contact's quadrature points': docs/theory.md §7.8)
-               max_penetration_quadrature_um=max((st["max_penetration_quadrature_um"] for st in s["steps"]
-                                                  if "max_penetration_quadrature_um" in st), default=None),
+               max_penetration_quadrature_um=s.get("max_penetration_quadrature_um"),
                yolk_pressure_Pa=s.get("yolk_pressure_Pa"), degenerate_fraction=s.get("degenerate_fraction"),
                timings={k: v for k, v in s["timings"].items()}, wall_s=time.perf_counter() - t0)
     for key in ("invagination_depth_um", "posterior_tip_percent_el"):

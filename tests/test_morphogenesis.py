@@ -340,6 +340,9 @@ def test_no_point_beyond_the_membrane_by_more_than_the_tolerance(vfi_bean):
     for s in m.steps:
         assert s["max_penetration_um"] <= tol
     assert m.steps[-1]["contact_fraction"] > 0.5  # most of the shell is pressed on the membrane
+    summary = vfi_bean.summary()  # the path's maxima, on the lattice and at the quadrature points
+    for key in ("max_penetration_um", "max_penetration_quadrature_um"):
+        assert summary[key] == max(s[key] for s in m.steps)
 
 
 def test_a_penetration_beyond_the_tolerance_is_warned(vfi_bean):

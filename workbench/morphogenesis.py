@@ -172,6 +172,7 @@ class Morphogenesis:
             out["yolk_pressure_Pa"] = last["yolk_pressure_Pa"]
         if self.problem.has_contact:
             out["max_penetration_um"] = max(s["max_penetration_um"] for s in steps)
+            out["max_penetration_quadrature_um"] = max(s["max_penetration_quadrature_um"] for s in steps)
             out["contact_ramp_um"] = contact_ramp(self.problem.spec, self.problem.geometry)
             out["contact_mean_gap_um"] = last["contact_mean_gap_um"]
         for key in ("invagination_depth_um", "invagination_depth_over_h", "posterior_tip_percent_el",
