@@ -2,10 +2,14 @@
 V3 and the capacitance of the Table 1 ellipsoid (a = 250, b = c = 75, h = 15 µm) to 1e-6: Netgen
 CSG, quartic curved elements on the default scene's mesh (curvature safety 1.5), CG + BDDC on the
 condensed system. Prints the capacitance and its error against the reference of
-benchmarks/results/thickness.json. Nothing of the workbench is imported.
+benchmarks/results/thickness.json. Nothing of the workbench is imported. Netgen's own three
+mesh-optimization passes, or ``--optimize-steps N`` (the default scene takes 1: the same mesh as
+the workbench's, to compare the work around it).
 
-    python benchmarks/bare_v3_script.py
+    python benchmarks/bare_v3_script.py [--optimize-steps N]
 """
+import sys
+
 from netgen.csg import CSGeometry, Ellipsoid, Pnt, Vec
 from ngsolve import (BilinearForm, GridFunction, H1, Integrate, LinearForm, Mesh, Preconditioner, TaskManager,
                      dx, grad)
@@ -13,6 +17,7 @@ from ngsolve.solvers import BVP
 
 A, B, C, H, ORDER = 250.0, 75.0, 75.0, 15.0, 4
 C_REF = 13531.137789158873  # thickness.json: quintic, refined cs = 2 mesh, 1.6e6 dofs
+STEPS = int(sys.argv[sys.argv.index("--optimize-steps") + 1]) if "--optimize-steps" in sys.argv else 3
 
 
 def semi_axes(offset):
@@ -24,7 +29,7 @@ outer = Ellipsoid(Pnt(0, 0, 0), *semi_axes(H / 2)).bc("outer")
 inner = Ellipsoid(Pnt(0, 0, 0), *semi_axes(-H / 2)).bc("inner")
 geo.Add(outer - inner)
 with TaskManager():
-    mesh = Mesh(geo.GenerateMesh(maxh=1e10, curvaturesafety=1.5))
+    mesh = Mesh(geo.GenerateMesh(maxh=1e10, curvaturesafety=1.5, optsteps2d=STEPS, optsteps3d=STEPS))
     mesh.Curve(ORDER)
     fes = H1(mesh, order=ORDER, dirichlet="outer|inner")
     u, v = fes.TnT()

@@ -31,7 +31,10 @@ def command(refinements: int, out: str) -> list[str]:
     return [sys.executable, "-m", "workbench.cli", "run", str(ROOT / "geometries" / "ellipsoid.toml"),
             "--set", 'needs=["thickness_potential"]', "--set", "order=3", "--set", "mesh.curvature_safety=1.0",
             "--set", "mesh.min_layers=1", "--set", f"mesh.refinements={refinements}", "--set", "mesh.curving='keep'",
-            "--set", "mesh.max_elements=1e7", "--set", "solver.method='cg+bddc'", "--no-files", "--out", out]
+            "--set", "mesh.max_elements=1e7", "--set", "solver.method='cg+bddc'",
+            # Netgen's three optimization passes, as the stored rows were measured (the default scene
+            # takes one since; the solve this benchmark is about does not depend on it)
+            "--set", "mesh.optimize_steps=3", "--no-files", "--out", out]
 
 
 def main() -> None:

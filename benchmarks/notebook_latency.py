@@ -11,7 +11,10 @@ changes in the page (vtk.js has the new geometry), and the kernel-side seconds t
 reports. Goals (the browser-workbench issue): amplitude
 <= 0.3 s in the kernel, thickness re-solve <= 1.5 s.
 
-    python benchmarks/notebook_latency.py [NOTEBOOK ...]   # table, benchmarks/results/notebook_latency.json
+    python benchmarks/notebook_latency.py [NOTEBOOK ...] [--runs N]   # table, benchmarks/results/notebook_latency.json
+
+``--runs N`` repeats the whole measurement (a fresh JupyterLab each time) and tags each row with its
+run; the summary's medians are over all runs (on this VM one run's moves can take 2x another's).
 """
 from __future__ import annotations
 
@@ -51,7 +54,7 @@ def kernel_seconds(readout: str) -> dict:
     return found
 
 
-def main(names: list[str]):
+def main(names: list[str], runs: int = 1):
     from playwright.sync_api import sync_playwright
     unknown = set(names) - set(MOVES)
     if unknown:
@@ -60,37 +63,38 @@ def main(names: list[str]):
     path = RESULTS / "notebook_latency.json"
     # the rows of the notebooks not run now are kept
     rows = [r for r in json.loads(path.read_text())["rows"] if r["notebook"] not in plan] if path.exists() else []
-    folder = Path(tempfile.mkdtemp(prefix="workbench-latency-"))
-    lab = B.Lab(folder, small=False)
-    try:
-        with sync_playwright() as playwright:
-            browser = B.launch_browser(playwright)
-            for name, moves in plan.items():
-                page = browser.new_page(viewport={"width": 1400, "height": 1000})
-                B.open_notebook(page, lab, name)
-                run_all_s = B.run_all(page, timeout_s=900)
-                output = page.locator(".jp-OutputArea-output", has=page.locator(".wb-readout")).last
-                frame = output.locator("iframe").first
-                for description, value in moves:
-                    # the page left to settle first: after Run All (and after a picture) vtk.js may still
-                    # be drawing in software on one of the 2 cores while the next move's kernel works
-                    page.wait_for_timeout(1000 * SETTLE_S)
-                    readout_s, picture_s = B.move_and_time(page, frame, description, value)
-                    readout = B.text_of(page, ".wb-readout")
-                    row = {"notebook": name, "slider": description, "value": value, "run_all_s": run_all_s,
-                           "readout_s": readout_s, "picture_s": picture_s, **kernel_seconds(readout),
-                           "readout": readout}
-                    rows.append(row)
-                    print(f"{name:34s} {description:9s} {value:>6s}  readout {readout_s:5.2f} s  picture "
-                          + ("   -  " if picture_s is None else f"{picture_s:5.2f} s")
-                          + "  kernel " + ", ".join(f"{k} {v:.2f}" for k, v in kernel_seconds(readout).items()))
-                page.close()
-                # each notebook measured as a user with it alone open has it: the kernels of the ones
-                # before (their 3D views' servers with them) do not compete with the next one's
-                lab.shutdown_kernels()
-            browser.close()
-    finally:
-        lab.close()
+    for run in range(runs):  # each a fresh JupyterLab and browser: the spread between runs is this machine's
+        folder = Path(tempfile.mkdtemp(prefix="workbench-latency-"))
+        lab = B.Lab(folder, small=False)
+        try:
+            with sync_playwright() as playwright:
+                browser = B.launch_browser(playwright)
+                for name, moves in plan.items():
+                    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+                    B.open_notebook(page, lab, name)
+                    run_all_s = B.run_all(page, timeout_s=900)
+                    output = page.locator(".jp-OutputArea-output", has=page.locator(".wb-readout")).last
+                    frame = output.locator("iframe").first
+                    for description, value in moves:
+                        # the page left to settle first: after Run All (and after a picture) vtk.js may still
+                        # be drawing in software on one of the 2 cores while the next move's kernel works
+                        page.wait_for_timeout(1000 * SETTLE_S)
+                        readout_s, picture_s = B.move_and_time(page, frame, description, value)
+                        readout = B.text_of(page, ".wb-readout")
+                        row = {"notebook": name, "slider": description, "value": value, "run_all_s": run_all_s,
+                               "readout_s": readout_s, "picture_s": picture_s, **kernel_seconds(readout),
+                               "readout": readout, "run": run}
+                        rows.append(row)
+                        print(f"{name:34s} {description:9s} {value:>6s}  readout {readout_s:5.2f} s  picture "
+                              + ("   -  " if picture_s is None else f"{picture_s:5.2f} s")
+                              + "  kernel " + ", ".join(f"{k} {v:.2f}" for k, v in kernel_seconds(readout).items()))
+                    page.close()
+                    # each notebook measured as a user with it alone open has it: the kernels of the ones
+                    # before (their 3D views' servers with them) do not compete with the next one's
+                    lab.shutdown_kernels()
+                browser.close()
+        finally:
+            lab.close()
     print()
     print(f"{'notebook':34s} {'slider':9s} {'moves':>5s} {'readout median':>15s} {'picture median':>15s} {'kernel median':>14s}")
     summary = {}
@@ -116,4 +120,9 @@ def main(names: list[str]):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    import argparse
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("notebooks", nargs="*")
+    parser.add_argument("--runs", type=int, default=1, help="Run All and the moves this many times (medians)")
+    args = parser.parse_args()
+    main(args.notebooks, args.runs)

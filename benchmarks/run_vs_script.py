@@ -1,9 +1,12 @@
 """The whole default run against a bare NGSolve script, side by side.
 
 Alternates ``workbench run geometries/ellipsoid.toml`` (V3, frames, middle surface, both VTU files;
-the default scene draws no PNG) with ``benchmarks/bare_v3_script.py`` (the same mesh, order and
-V3 to the same capacitance, nothing else), each a fresh process, and reports the median wall
-time and peak memory of each, their ratios, and the workbench's own stage timings (medians).
+the default scene draws no PNG) with ``benchmarks/bare_v3_script.py`` (the same geometry, order and
+V3 to the same capacitance, nothing else; Netgen's default mesh optimization, as a user writes it),
+each a fresh process, and reports the median wall time and peak memory of each, their ratios, and
+the workbench's own stage timings (medians). The bare script is also timed with the default
+scene's single optimization pass (``--optimize-steps 1``): the very mesh of the run, so that ratio
+is what the workbench's own work costs around the same V3.
 Also times the run with the PNG (``--png``), with compressed VTU, with the coarser drawing and
 middle-surface lattice (``viz.subdivision = 1``), without files (``--no-files``) and with the sparse
 Cholesky instead of ``auto``'s CG + BDDC (``solver.method = "direct"``), for the record.
@@ -55,7 +58,8 @@ def main() -> None:
     # run would compile the ~30 modules it imports again, 0.15 s, measured); the bare script is compiled each run
     compileall.compile_dir(str(ROOT / "workbench"), quiet=1)
     workbench = [sys.executable, "-m", "workbench.cli", "run", str(SCENE)]
-    variants = {"bare script": [sys.executable, str(SCRIPT)]}
+    variants = {"bare script": [sys.executable, str(SCRIPT)],
+                "bare script, the run's mesh (--optimize-steps 1)": [sys.executable, str(SCRIPT), "--optimize-steps", "1"]}
     samples: dict[str, list] = {}
     stage_times: dict[str, list] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,10 +90,14 @@ def main() -> None:
         rows.append({"variant": name, "median_wall_s": wall, "min_wall_s": min(w for w, _ in values),
                      "peak_rss_mib": mib, "wall_ratio": wall / base_wall, "memory_ratio": mib / base_mib})
     stages = {stage: statistics.median(v) for stage, v in stage_times.items()}
-    ratio = rows[1]["wall_ratio"]
+    by_name = {r["variant"]: r for r in rows}
+    ratio = by_name["workbench run"]["wall_ratio"]
+    same_mesh = by_name["workbench run"]["median_wall_s"] / by_name[
+        "bare script, the run's mesh (--optimize-steps 1)"]["median_wall_s"]
     result = {"machine": platform.platform(), "cpus": os.cpu_count(), "repeats": args.repeats, "rows": rows,
               "workbench_stage_median_s": stages, "files_bytes": sizes, "files_bytes_compressed": sizes_z,
-              "goal": {"wall_ratio_max": 1.0, "met": ratio <= 1.0, "wall_ratio": ratio}}
+              "goal": {"wall_ratio_max": 1.0, "met": ratio <= 1.0, "wall_ratio": ratio,
+                       "wall_ratio_same_mesh": same_mesh}}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "run_vs_script.json").write_text(json.dumps(result, indent=2))
     print(f"{'variant':36s} {'median s':>9s} {'min s':>7s} {'MiB':>7s} {'wall ratio':>10s} {'mem ratio':>9s}")
@@ -98,7 +106,8 @@ def main() -> None:
               f"{r['wall_ratio']:10.2f} {r['memory_ratio']:9.2f}")
     print("workbench stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()))
     print("files: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in sizes.items()))
-    print(f"goal wall ratio <= 1.0: {'met' if ratio <= 1.0 else 'NOT met'} ({ratio:.2f})")
+    print(f"goal wall ratio <= 1.0: {'met' if ratio <= 1.0 else 'NOT met'} ({ratio:.2f}; "
+          f"{same_mesh:.2f} against the script on the run's mesh)")
 
 
 if __name__ == "__main__":

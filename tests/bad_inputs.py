@@ -113,6 +113,8 @@ CASES = [
     (run("ellipsoid.toml", "mesh.curvature_safety=inf"), 2, "mesh.curvature_safety = inf"),
     (run("ellipsoid.toml", "mesh.refinements=9"), 2, "mesh.refinements = 9"),
     (run("ellipsoid.toml", "mesh.curving=straight"), 2, "mesh.curving = 'straight'"),
+    (run("ellipsoid.toml", "mesh.optimize_steps=-1"), 2, "mesh.optimize_steps = -1"),
+    (run("ellipsoid.toml", "mesh.optimize_steps=1.5"), 2, "mesh.optimize_steps = 1.5: must be an integer"),
     (run("ellipsoid.toml", "mesh.max_elements=0"), 2, "mesh.max_elements = 0"),
     (run("ellipsoid.toml", "solver.method=lu"), 2, "solver.method = 'lu'"),
     (run("ellipsoid.toml", "solver.tol=2"), 2, "solver.tol = 2.0"),

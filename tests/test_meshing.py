@@ -182,3 +182,29 @@ def test_the_task_manager_gives_netgen_the_same_mesh(data, monkeypatch):
         meshes[parallel] = (np.array([p.point for p in mesh.vertices]),
                             sorted(tuple(sorted(v.nr for v in el.vertices)) for el in mesh.Elements()))
     assert np.array_equal(meshes[True][0], meshes[False][0]) and meshes[True][1] == meshes[False][1]
+
+
+def test_optimize_steps_are_netgens_optimization_passes():
+    """mesh.optimize_steps is Netgen's optsteps2d and optsteps3d: 3, Netgen's default, gives the mesh
+    of Netgen called without them; 1 (the default scene's) and 0 the meshes of Netgen called with
+    them, point for point, and other meshes than 3's (benchmarks/mesh_optimization.py measures what
+    that changes in V3)."""
+    import numpy as np
+    from ngsolve import Mesh, TaskManager
+
+    def arrays(mesh):
+        return (np.array([p.point for p in mesh.vertices]),
+                sorted(tuple(sorted(v.nr for v in el.vertices)) for el in mesh.Elements()))
+
+    ours = {}
+    for steps in (0, 1, 3):
+        scene = scene_from_dict(dict(SPHERE75, order=2, mesh=dict(SPHERE75["mesh"], optimize_steps=steps)))
+        ours[steps] = arrays(generate_mesh(scene)[0])
+        params = scene.geometry.mesh_parameters(scene.mesh.maxh, scene.mesh.curvature_safety)
+        if steps != 3:
+            params.update(optsteps2d=steps, optsteps3d=steps)
+        with TaskManager():
+            netgen = arrays(Mesh(scene.geometry.csg().GenerateMesh(**params)))
+        assert np.array_equal(ours[steps][0], netgen[0]) and ours[steps][1] == netgen[1], steps
+    for steps in (0, 1):
+        assert len(ours[steps][0]) != len(ours[3][0]) or not np.array_equal(ours[steps][0], ours[3][0]), steps

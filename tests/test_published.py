@@ -37,17 +37,24 @@ def published(name):
 # README
 
 def test_readme_default_scene():
-    """README: the default scene is quartic on one layer (curvature safety 1.5, nothing folds):
-    69 420 dofs, capacitance error 2.3e-7 against the benchmark's reference
-    (benchmarks/results/thickness.json, its "default cs=1.5, 1 layer" p = 4 row)."""
+    """README: the default scene is quartic on one layer (curvature safety 1.5, one optimization
+    pass, nothing folds): 70 596 dofs, capacitance error 2.3e-7 against the benchmark's reference
+    (benchmarks/results/thickness.json), as benchmarks/results/mesh_optimization.json's row of one
+    pass says."""
     scene = load_scene(GEOMETRIES / "ellipsoid.toml", ["needs=['thickness_potential']"])
     res = run_scene(scene, StageCache())
     c_ref = published("thickness")["reference"]["capacitance"]
     assert scene.order == 4 and res.mesh.layers["median"] == 1
     assert res.mesh.generation == {"curvature_safety": 1.5, "regenerations": 0}
     assert res.mesh.quality["inverted_elements"] == 0
-    assert res.thickness_potential.ndof == 69420
-    assert abs(res.thickness_potential.capacitance / c_ref - 1) == pytest.approx(2.29e-7, rel=0.01)
+    row = next(r for r in published("mesh_optimization")["rows"] if r["optimize_steps"] == scene.mesh.optimize_steps)
+    assert scene.mesh.optimize_steps == 1 and res.mesh.mesh.ne == row["elements"]
+    assert res.thickness_potential.ndof == row["errors"]["4"]["ndof"] == 70596
+    error = abs(res.thickness_potential.capacitance / c_ref - 1)
+    # (the same mesh and solve: only the CG's stopping point differs between runs, ~1e-12)
+    assert error == pytest.approx(row["errors"]["4"]["capacitance_rel_error"], rel=1e-4)
+    dofs = f"{res.thickness_potential.ndof:,}".replace(",", " ")
+    assert f"{dofs} dofs, capacitance\nerror {error:.1e}".replace("e-0", "e-") in (ROOT / "README.md").read_text()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -392,8 +399,9 @@ def test_run_vs_script_outputs(tmp_path):
     for name in ("ellipsoid.vtu", "ellipsoid_mid.vtu"):
         assert (tmp_path / name).stat().st_size == files[name]
     assert not (tmp_path / "ellipsoid.png").exists()
-    script = subprocess.run([sys.executable, "benchmarks/bare_v3_script.py"], cwd=ROOT, capture_output=True,
-                            text=True, timeout=300)
+    # (on the run's mesh: the default scene's single optimization pass)
+    script = subprocess.run([sys.executable, "benchmarks/bare_v3_script.py", "--optimize-steps", "1"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=300)
     assert script.returncode == 0, script.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert f"ndof {summary['ndof']}" in script.stdout
@@ -429,21 +437,34 @@ def test_readme_default_run_numbers_are_the_benchmarks():
         assert (f"| {name} | {row['median_wall_s']:.2f} | {row['min_wall_s']:.2f} | {row['peak_rss_mib']:.0f} | "
                 f"{row['wall_ratio']:.2f} | {row['memory_ratio']:.2f} |") in performance
     assert ", ".join(f"{k} {v:.3f}" for k, v in stages.items()) in performance
+    import statistics
     thickness = [r for r in published("notebook_latency")["rows"] if r["notebook"] == "01_thickness_potential.ipynb"]
     fresh = [r for r in thickness if r["solve_s"] > 0]  # (h = 10 was solved before the moves: a cache hit)
-    regenerated = [r for r in fresh if r["value"] == "12.5"]
-    others = [r for r in fresh if r["value"] != "12.5"]
-    assert len(regenerated) == 1 and len(others) == 2
-    solve = sorted(round(r["solve_s"], 1) for r in others)
-    view = sorted(round(r["solve_and_view_s"], 1) for r in others)
-    for r in fresh:  # docs/performance.md's table
-        assert (f"| {float(r['value']):g} | {r['solve_s']:.2f} | {r['solve_and_view_s']:.2f} | {r['readout_s']:.2f} | "
-                f"{r['picture_s']:.2f} |") in performance
+    runs = len({r["run"] for r in thickness})
+    assert runs >= 3 and len(fresh) == 3 * runs  # (medians of several runs: one run's moves may take 2x another's)
+    keys = ("solve_s", "solve_and_view_s", "readout_s", "picture_s")
+    median = {v: {k: statistics.median(r[k] for r in fresh if r["value"] == v) for k in keys}
+              for v in ("20.0", "12.5", "17.5")}
+    spread = {v: {k: (min(r[k] for r in fresh if r["value"] == v), max(r[k] for r in fresh if r["value"] == v))
+                  for k in keys[:2]} for v in median}
+    for v, m in median.items():  # docs/performance.md's table
+        (lo, hi), (vlo, vhi) = spread[v]["solve_s"], spread[v]["solve_and_view_s"]
+        assert (f"| {float(v):g} | {m['solve_s']:.2f} ({lo:.2f}-{hi:.2f}) | {m['solve_and_view_s']:.2f} ({vlo:.2f}-{vhi:.2f}) | "
+                f"{m['readout_s']:.2f} | {m['picture_s']:.2f} |") in performance
+    assert f"Medians of {runs} runs (`--runs {runs}`" in performance
+    others = [median["20.0"], median["17.5"]]
+    solve = sorted(f"{m['solve_s']:.1f}" for m in others)
+    view = sorted(f"{m['solve_and_view_s']:.1f}" for m in others)
+    folded = median["12.5"]  # (its curved elements fold: made finer there)
     assert (f"re-solve {solve[0]}-{solve[1]} s in the kernel, {view[0]}-{view[1]} s with the 3D update, "
-            f"{regenerated[0]['solve_s']:.1f} s where a thinner shell's curved elements fold and the mesh is made finer "
-            f"there, `mesh.curving = \"local\"`: over the 1.5 s goal there") in flat
-    # (README: the goal met but where the mesh is generated twice)
-    assert all(r["solve_s"] <= 1.5 for r in others) and regenerated[0]["solve_s"] > 1.5
+            f"{folded['solve_s']:.2f} s ({folded['solve_and_view_s']:.2f} s with it) where a thinner shell's curved "
+            f"elements fold and the mesh is made finer there, `mesh.curving = \"local\"`: within the 1.5 s goal, "
+            f"medians of {runs} runs") in flat
+    # (README: the goal met in the median at every move, the 3D update included)
+    assert all(m["solve_and_view_s"] <= 1.5 for m in median.values())
+    slowest = max(fresh, key=lambda r: r["solve_s"])
+    assert (f"the slowest of the {len(fresh)} moves took {slowest['solve_s']:.2f} s in the kernel, "
+            f"{max(r['solve_and_view_s'] for r in fresh):.2f} s with the 3D update") in " ".join(performance.split())
     # benchmarks/parallel_meshing.py: docs/performance.md's table, the same mesh both ways
     meshing = published("parallel_meshing")["rows"]
     assert {r["condition"] for r in meshing} == {"quiet", "one busy process"} and all(r["same_mesh"] for r in meshing)
@@ -451,14 +472,85 @@ def test_readme_default_run_numbers_are_the_benchmarks():
         tets = f"{r['elements']:,}".replace(",", " ")
         assert (f"| {r['condition']} | {r['mesh']} | {tets} | {r['parallel_s']:.2f} | {r['serial_s']:.2f} | "
                 f"{r['parallel_over_serial']:.2f} |") in performance, r
-    quiet = [r["parallel_over_serial"] for r in meshing if r["condition"] == "quiet"]
-    busy = [r["parallel_over_serial"] for r in meshing if r["condition"] != "quiet"]
-    assert max(quiet) < 1 < min(busy)
-    saved = f"{100 * (1 - max(quiet)):.0f}-{100 * (1 - min(quiet)):.0f} %"  # (the quoted ranges)
-    cost = f"{100 * (min(busy) - 1):.0f}-{100 * (max(busy) - 1):.0f} %"
-    assert (f"On a quiet machine the task manager saves {saved}. With one busy process beside it, it costs "
-            f"{cost}") in " ".join(performance.split())
-    assert f"{saved} faster on a quiet machine, {cost} slower beside a busy process" in flat
+    def ratios(condition, bean):
+        return [r["parallel_over_serial"] for r in meshing if (r["condition"] == "quiet") == (condition == "quiet")
+                and ("bean" in r["mesh"]) == bean]
+    small_quiet, (bean_quiet,) = ratios("quiet", False), ratios("quiet", True)
+    small_busy, (bean_busy,) = ratios("busy", False), ratios("busy", True)
+    # the default (on) wins where meshing takes long, both ways, and loses at most 0.5 s elsewhere
+    assert bean_quiet < 1 and bean_busy < 1
+    assert all(r["parallel_s"] - r["serial_s"] < 0.5 for r in meshing)
+    doc = " ".join(performance.split())
+    assert (f"On a quiet machine the task manager takes {min(small_quiet):.2f}-{max(small_quiet):.2f} of the serial time "
+            f"on the three ~5 000-tet meshes and {bean_quiet:.2f} on the bean's 43 000. With one busy process beside it, "
+            f"{min(small_busy):.2f}-{max(small_busy):.2f} on the small meshes") in doc
+    assert f"and {bean_busy:.2f} on the bean" in doc
+    assert (f"{min(small_quiet):.2f}-{max(small_quiet):.2f} of the serial time on ~5 000 tets and {bean_quiet:.2f} on "
+            f"the bean's 43 000 on a quiet machine, {min(small_busy):.2f}-{max(small_busy):.2f} and {bean_busy:.2f} "
+            "beside a busy process") in flat
+
+def _mesh_optimization_table_row(r):
+    tets = f"{r['elements']:,}".replace(",", " ")
+    if r["generation"]["regenerations"]:
+        tets += f" (generated {r['generation']['regenerations'] + 1} times)"
+    errors = [f"{e['capacitance_rel_error']:.2e}" if "capacitance_rel_error" in e else "not solved"
+              for e in (r["errors"][str(p)] for p in (2, 3, 4, 5))]
+    name = f"{r['optimize_steps']} (Netgen's)" if r["optimize_steps"] == 3 else str(r["optimize_steps"])
+    return f"| {name} | {r['generate_s']:.3f} | {tets} | {r['min_jacobian_ratio']:.3f} | " + " | ".join(errors) + " |"
+
+
+def test_mesh_optimization_numbers_are_the_benchmarks():
+    """docs/performance.md's table and the default scene's comment, read back from
+    mesh_optimization.json: one pass meshes faster than Netgen's three at an error no larger than
+    1.05x theirs at any order (P4: 2.31e-7 against 2.29e-7), and none folds the curved elements."""
+    data = published("mesh_optimization")
+    rows = {r["optimize_steps"]: r for r in data["rows"]}
+    performance = (ROOT / "docs" / "performance.md").read_text()
+    comment = " ".join(line.lstrip("# ") for line in (GEOMETRIES / "ellipsoid.toml").read_text().splitlines()
+                       if line.startswith("#"))
+    for r in rows.values():
+        assert _mesh_optimization_table_row(r) in performance, r["optimize_steps"]
+    one, three, none = rows[1], rows[3], rows[0]
+    assert one["generate_s"] < 0.8 * three["generate_s"]
+    for p in ("2", "3", "4", "5"):
+        assert one["errors"][p]["capacitance_rel_error"] <= 1.05 * three["errors"][p]["capacitance_rel_error"], p
+        assert one["errors"][p]["generation"]["regenerations"] == 0
+        assert (f"P{p} {one['errors'][p]['capacitance_rel_error']:.{3 if p == '4' else 2}g} / "
+                f"{three['errors'][p]['capacitance_rel_error']:.{3 if p == '4' else 2}g}").replace("e-0", "e-") in comment
+    def tets(n):
+        return f"{n:,}".replace(",", " ")
+    assert (f"the mesh in {one['generate_s']:.2f} s instead of {three['generate_s']:.2f} s, "
+            f"{tets(one['elements'])} tetrahedra instead of {tets(three['elements'])}") in comment
+    assert none["generation"]["regenerations"] > 0 and all("not_solved" in e for e in none["errors"].values())
+    assert f"up to {tets(none['elements'])} tetrahedra" in comment
+    ratio = one["generate_s"] / three["generate_s"]
+    assert f"{ratio:.2f}x the meshing time, the same error" in " ".join((ROOT / "README.md").read_text().split())
+    assert (f"The mesh takes {one['generate_s']:.2f} s instead of {three['generate_s']:.2f} s\n  ({ratio:.2f}x)"
+            in performance)
+    # notebook 01's slider: one pass never generates the mesh again where three do not
+    for entry in data["slider"]:
+        assert entry["1"]["regenerations"] <= entry["3"]["regenerations"], entry["h_um"]
+
+
+@pytest.mark.slow
+def test_mesh_optimization_rows_recomputed():
+    """mesh_optimization.json's meshes (the same Netgen parameters: the same tetrahedra) and its P2
+    and P3 errors on one, two and three passes (the solves converged: 1 % of the error)."""
+    bench = benchmark("mesh_optimization")
+    from workbench.meshing import mesh_scene
+    scene = load_scene(GEOMETRIES / "ellipsoid.toml", ["needs=['thickness_potential']"])
+    c_ref = published("thickness")["reference"]["capacitance"]
+    for r in published("mesh_optimization")["rows"]:
+        if r["optimize_steps"] == 0:
+            continue  # (five Netgen runs, 19 s: its count is the 4-regeneration path's, checked above)
+        at_steps = bench.with_steps(scene, r["optimize_steps"])
+        assert mesh_scene(at_steps).mesh.ne == r["elements"]
+        for p in ("2", "3"):
+            res = run_scene(at_steps.replace(order=int(p)), StageCache(), progress=False)
+            assert res.thickness_potential.ndof == r["errors"][p]["ndof"]
+            error = abs(res.thickness_potential.capacitance / c_ref - 1)
+            assert error == pytest.approx(r["errors"][p]["capacitance_rel_error"], rel=0.01)
+
 
 # ---------------------------------------------------------------------------------------------
 # benchmarks/results/surfaces.json: the Table 1 ellipsoid from triangulated surfaces

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import BudgetError, MeshingError, NetgenFailure, SceneError
+from .scene import NETGEN_OPTIMIZE_STEPS
 
 if TYPE_CHECKING:  # pragma: no cover
     from ngsolve import Mesh
@@ -286,6 +287,8 @@ def generate_mesh(scene: Any, curvature_safety: float | None = None,
     cs = curvature_safety or scene.mesh.curvature_safety
     estimate = check_element_budget(scene, cs, maxh)
     params = shell.mesh_parameters(maxh or scene.mesh.maxh, cs)
+    if scene.mesh.optimize_steps != NETGEN_OPTIMIZE_STEPS:  # (Netgen's default is left unsaid)
+        params.update(optsteps2d=scene.mesh.optimize_steps, optsteps3d=scene.mesh.optimize_steps)
     restrictions = None if restrictions is None or len(restrictions) == 0 else np.asarray(restrictions, dtype=float)
     t0 = time.perf_counter()
     runtime.check_deadline("meshing")

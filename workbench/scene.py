@@ -8,7 +8,7 @@ A scene file looks like::
     [geometry]            # the paper's names: a (along z), b, c, h
     a = 250.0
     ...
-    [mesh]                # curvature_safety, maxh, min_layers, refinements
+    [mesh]                # curvature_safety, maxh, min_layers, refinements, curving, optimize_steps
     [solver]              # method = "auto" | "direct" | "cg+bddc" | "cg+schwarz", tol, maxsteps
     [frames]              # kind = "robust" | "paper", degeneracy_tol
     [viz]                 # subdivision, png, compress_vtu
@@ -38,6 +38,10 @@ from .stages import POTENTIALS, PUBLIC_STAGES, STAGES, closure
 
 # what meshing does when a curved element folds (det J <= 0): generate a finer base mesh, or keep it
 CURVING_POLICIES = ("regenerate", "local", "keep")
+# Netgen's own number of mesh-optimization passes (MeshingParameters optsteps2d, optsteps3d), and a
+# bound (more passes than a few change nothing: the optimizer stops improving)
+NETGEN_OPTIMIZE_STEPS = 3
+MAX_OPTIMIZE_STEPS = 10
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,10 @@ class MeshSpec:
     h-studies). ``curving``: where a curved element folds (det J <= 0), ``regenerate`` the base
     mesh with a larger curvature safety (finer everywhere along curved faces), ``local``: with a third
     of the size at the folded elements only (the Table 1 ellipsoid at h = 12.5 µm, order 3: 4 908
-    elements instead of 11 202, measured), or ``keep`` it (and report it)."""
+    elements instead of 11 202, measured), or ``keep`` it (and report it). ``optimize_steps``:
+    Netgen's smoothing and swapping passes after meshing, on the surface and in the volume
+    (optsteps2d, optsteps3d; Netgen's default 3). One pass meshes the Table 1 shell in two thirds of
+    the time at the same V3 error (docs/performance.md)."""
 
     maxh: float = 1e10
     curvature_safety: float = 2.0
@@ -60,6 +67,7 @@ class MeshSpec:
     refinements: int = 0
     curving: str = "regenerate"
     max_elements: float = 3e6
+    optimize_steps: int = NETGEN_OPTIMIZE_STEPS
 
     def validate(self) -> None:
         if not self.maxh > 0:
@@ -74,6 +82,9 @@ class MeshSpec:
             raise SceneError(f"mesh.max_elements = {self.max_elements!r}: must be a finite number >= 1")
         if self.curving not in CURVING_POLICIES:
             raise SceneError(f"mesh.curving = {self.curving!r}: must be one of {', '.join(CURVING_POLICIES)}")
+        if not 0 <= self.optimize_steps <= MAX_OPTIMIZE_STEPS:
+            raise SceneError(f"mesh.optimize_steps = {self.optimize_steps!r}: must be between 0 and "
+                             f"{MAX_OPTIMIZE_STEPS} (Netgen's default: {NETGEN_OPTIMIZE_STEPS})")
 
 
 SOLVER_METHODS = ("auto", "direct", "cg+bddc", "cg+schwarz")

@@ -79,7 +79,8 @@ UNITS = {"V3": "µm", "Vz": "µm", "u": "µm", "|u|": "µm", "drift_over_h": ""}
 def sample_fields(mesh, fields: dict, subdivision: int = 2) -> SampledGrid:
     """The curved mesh with each element split 2**subdivision times per edge (points per element,
     so discontinuous fields like n0 stay exact at element level) and ``fields`` (names to
-    CoefficientFunctions) evaluated at its points, as arrays (nothing of VTK is imported)."""
+    CoefficientFunctions) evaluated at its points, as arrays (nothing of VTK is imported). A key
+    may be a tuple of names: its field stacks theirs, of equal size (as ``Frames.stacked``)."""
     if mesh.dim == 2:
         xyz, cells, mapped = subdivided_triangles(mesh, subdivision)
     else:
@@ -93,10 +94,15 @@ def sample_fields(mesh, fields: dict, subdivision: int = 2) -> SampledGrid:
         # values; compiling the tuple is slower)
         values = evaluate_mapped(CF(tuple(fields.values())), mapped)
         start = 0
-        for name, cf in fields.items():
-            mine = values[:, start:start + cf.dim]
-            start += cf.dim
-            data[name] = mine[:, 0].copy() if mine.shape[1] == 1 else np.ascontiguousarray(mine)
+        for key, cf in fields.items():
+            names = key if isinstance(key, tuple) else (key,)
+            if cf.dim % len(names):
+                raise ValueError(f"field {key!r} has {cf.dim} components: not {len(names)} fields of equal size")
+            width = cf.dim // len(names)
+            for name in names:
+                mine = values[:, start:start + width]
+                start += width
+                data[name] = mine[:, 0].copy() if width == 1 else np.ascontiguousarray(mine)
     return SampledGrid(points=xyz, cells=cells, point_data=data)
 
 
@@ -124,8 +130,15 @@ def result_fields(results) -> dict:
 
 
 def result_arrays(results) -> SampledGrid:
-    """:func:`result_fields` sampled on the scene's ``viz.subdivision``, as arrays."""
-    return sample_fields(results.mesh.mesh, result_fields(results), results.scene.viz.subdivision)
+    """:func:`result_fields` sampled on the scene's ``viz.subdivision``, as arrays (the frame's
+    three vectors through its stacked field: the same values, grad V3 evaluated once)."""
+    fields = result_fields(results)
+    frame = results.frames
+    if frame is not None and frame.stacked is not None:
+        names = ("n0", "t1", "t2") if "t1" in fields else ("n0", "V1", "V2")
+        if all(fields.get(n) is cf for n, cf in zip(names, (frame.normal, frame.tangent1, frame.tangent2))):
+            fields = {**{k: v for k, v in fields.items() if k not in names}, names: frame.stacked}
+    return sample_fields(results.mesh.mesh, fields, results.scene.viz.subdivision)
 
 
 def result_grid(results):
