@@ -131,13 +131,15 @@ def test_01_thickness_potential(execute):
     run = execute("01_thickness_potential.ipynb")
     check, images = run.check, run.images
     assert images
-    # order 2 on the default scene's mesh: the "default cs=1.5, 1 layer" p = 2 row of
-    # benchmarks/results/thickness.json (the same mesh and solve: equal to 1e-9)
-    bench = json.loads((NOTEBOOKS.parent / "benchmarks/results/thickness.json").read_text())
-    row = next(r for r in bench["rows"] if r["mesh"].startswith("default") and r["order"] == 2
-               and r["solver"] == "direct")
+    # order 2 on the default scene's mesh (one optimization pass): the P2 error of that row of
+    # benchmarks/results/mesh_optimization.json (the same mesh and direct solve: the error, 7e-5,
+    # to 1e-4 of itself, the capacitance to 1e-8)
+    results = NOTEBOOKS.parent / "benchmarks" / "results"
+    c_ref = json.loads((results / "thickness.json").read_text())["reference"]["capacitance"]
+    row = next(r for r in json.loads((results / "mesh_optimization.json").read_text())["rows"]
+               if r["optimize_steps"] == 1)["errors"]["2"]
     assert check["order"] == 2 and check["ndof"] == row["ndof"]
-    assert check["capacitance"] == pytest.approx(row["capacitance"], rel=1e-9)
+    assert abs(check["capacitance"] / c_ref - 1) == pytest.approx(row["capacitance_rel_error"], rel=1e-4)
     # C ~ area / h for a thin shell: the h = 10 µm shell has ~1.5x the capacitance
     assert 1.4 < check["capacitance_h10"] / check["capacitance"] < 1.6
     if run.page is not None:
