@@ -489,6 +489,26 @@ def test_readme_default_run_numbers_are_the_benchmarks():
             f"the bean's 43 000 on a quiet machine, {min(small_busy):.2f}-{max(small_busy):.2f} and {bean_busy:.2f} "
             "beside a busy process") in flat
 
+def test_the_middle_surface_lattice_table():
+    """docs/performance.md's table of the middle surface on 1, 2 and 3 subdivisions, recomputed on
+    the sphere R = 30, h = 15 µm (order 3; the meshes and solves deterministic: the printed
+    digits): the error of the mean drift against its closed form falls with the subdivision, and 2
+    (the default) is within 0.2 %."""
+    from workbench import scene_from_dict
+    doc = (ROOT / "docs" / "performance.md").read_text()
+    errors = {}
+    for sub in (3, 2, 1):
+        scene = scene_from_dict({"kind": "sphere", "order": 3, "geometry": {"R": 30.0, "h": 15.0},
+                                 "mesh": {"min_layers": 1}, "viz": {"subdivision": sub}, "needs": ["middle_surface"]})
+        summary = run_scene(scene, StageCache(), progress=False).summary()
+        mean, exact = summary["mid_surface"]["mean_drift_over_h"], scene.geometry.exact_mean_drift_over_h()
+        errors[sub] = abs(mean / exact - 1)
+        name = f"{sub} (the default)" if sub == 2 else str(sub)
+        assert (f"| {name} | {mean:.6f} | {100 * errors[sub]:.2f} % | {summary['normal_angle_deg']['mean']:.3f} |"
+                in doc), sub
+    assert errors[3] < errors[2] < 2e-3 < errors[1]
+
+
 def _mesh_optimization_table_row(r):
     tets = f"{r['elements']:,}".replace(",", " ")
     if r["generation"]["regenerations"]:
