@@ -1119,7 +1119,14 @@ def test_g_p3_verdict_follows_the_stored_rows():
     assert (f"({ratios['1e-06']['dof_ratio']:.1f}x fewer dofs, {ratios['1e-06']['time_ratio']:.1f}x faster)"
             f"") in text
     assert f"({ratios['1e-08']['dof_ratio']:.1f}x, {ratios['1e-08']['time_ratio']:.1f}x)" in text
-    assert not ratios["1e-04"]["met"] and f"not yet at 1e-4 ({ratios['1e-04']['dof_ratio']:.1f}x fewer dofs)" in text
+    # at 1e-4 the verdict hangs on which uniform strategy comes first: README says so
+    near, p_near = ratios["1e-04"], far["p"]["1e-04"]
+    assert near["met"] and near["best_uniform"] == "h"
+    p_dofs = f"{p_near['ndof']:,}".replace(",", " ")
+    assert (f"at 1e-4 too in this run ({near['dof_ratio']:.1f}x fewer dofs than uniform h, {near['time_ratio']:.1f}x "
+            f"faster), but only because h reached it {p_near['wall_s'] - far['h']['1e-04']['wall_s']:.1f} s before p, "
+            f"whose {p_dofs} dofs are {p_near['ndof'] / far['hp']['1e-04']['ndof']:.1f}x hp's") in text
+    assert p_near["ndof"] < 3 * far["hp"]["1e-04"]["ndof"]  # (against p: not met)
 
 
 def test_readme_error_vs_time_verdicts_are_the_benchmark():
