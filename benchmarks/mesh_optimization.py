@@ -65,7 +65,11 @@ def main(repeats: int) -> None:
                "inverted_elements": m.quality["inverted_elements"], "errors": {}}
         for order in ORDERS:
             at_order = with_steps(scene, steps).replace(order=order)
-            checked = mesh_scene(at_order)  # (what the run meshes, recorded even if its solve fails)
+            # the mesh stage first, into the cache the run then takes it from (recorded even if the
+            # solve fails, and meshed once)
+            cache = StageCache()
+            meshed_only = run_scene(at_order.replace(needs=("mesh",)), cache, progress=False)
+            checked, mesh_s = meshed_only.mesh, meshed_only.timings["total"]
             if checked.mesh.ne > SOLVE_MAX_ELEMENTS:
                 row["errors"][str(order)] = {"not_solved": f"the mesh stage ends with {checked.mesh.ne} tets",
                                              "elements": checked.mesh.ne, "generation": checked.generation}
@@ -74,16 +78,16 @@ def main(repeats: int) -> None:
                 continue
             try:
                 with runtime.budget(SOLVE_LIMIT_S):
-                    res = run_scene(at_order, StageCache(), progress=False)
+                    res = run_scene(at_order, cache, progress=False)
             except WorkbenchError as exc:  # (recorded: what a user of that setting would meet)
                 row["errors"][str(order)] = {"failed": f"{type(exc).__name__}: {exc}", "elements": checked.mesh.ne,
                                              "generation": checked.generation}
             else:
-                row["errors"][str(order)] = {"ndof": res.thickness_potential.ndof, "elements": res.mesh.mesh.ne,
-                                             "generation": res.mesh.generation,
+                row["errors"][str(order)] = {"ndof": res.thickness_potential.ndof, "elements": checked.mesh.ne,
+                                             "generation": checked.generation,
                                              "method": res.thickness_potential.method,
                                              "capacitance_rel_error": abs(res.thickness_potential.capacitance / c_ref - 1),
-                                             "run_s": res.timings.get("total")}
+                                             "run_s": mesh_s + res.timings["total"]}  # (its mesh stage included)
             print(f"  passes {steps}, P{order}: {checked.mesh.ne} tets ({checked.generation['regenerations']} "
                   f"regenerations), " + (row["errors"][str(order)].get("failed") or
                                         f"error {row['errors'][str(order)]['capacitance_rel_error']:.2e}"), flush=True)

@@ -102,13 +102,14 @@ def degeneracy_report(potential_gf, mesh, order: int, tol: float) -> dict:
 class Frames:
     """n0, the tangents of the chosen kind, their contravariant duals, and the degeneracy report.
     ``stacked`` is (n0, tangent1, tangent2) as one 9-component field compiled together, so grad V3
-    is evaluated once for the three (drawing: 0.10 s against 0.19 s on the default mesh's lattice)."""
+    is evaluated once for the three (drawing: 0.12 s against 0.22 s on the default mesh's lattice,
+    docs/performance.md)."""
 
     normal: "CoefficientFunction"
     tangent1: "CoefficientFunction"
     tangent2: "CoefficientFunction"
     kind: str
-    stacked: "CoefficientFunction | None" = None
+    stacked: "CoefficientFunction"
     dual: tuple["CoefficientFunction", ...] = ()
     jacobian: "CoefficientFunction | None" = None
     degeneracy: dict = field(default_factory=dict)

@@ -33,27 +33,22 @@ class MiddleSurface:
     """The V3 = 0 surface (point data n0 and, where known, drift_over_h) and its statistics.
 
     ``points`` (n, 3) and ``triangles`` (k, 3) are plain arrays (no VTK is imported to compute
-    them); ``surface`` is the same surface as a pyvista PolyData, built on first use."""
+    them); ``area`` is the sum of the triangles' areas (the stage has it from the weights of its
+    means); ``surface`` is the same surface as a pyvista PolyData, built on first use."""
 
     points: np.ndarray
     triangles: np.ndarray
+    area: float
     point_data: dict = field(default_factory=dict)
     drift: dict = field(default_factory=dict)
     normal_angle_deg: dict = field(default_factory=dict)
     reference: str | None = None
     exact_mean_drift_over_h: float | None = None
     timings: dict = field(default_factory=dict)
-    surface_area: float | None = None  # (the stage sums it from the weights it computes anyway)
 
     @functools.cached_property
     def surface(self) -> "pyvista.PolyData":
         return to_polydata(self.points, self.triangles, self.point_data)
-
-    @property
-    def area(self) -> float:
-        if self.surface_area is not None:
-            return self.surface_area
-        return float(_point_areas(self.points, self.triangles).sum())
 
     @property
     def drift_rel_error(self) -> float | None:
@@ -285,7 +280,7 @@ def middle_surface(scene: Any, *, mesh: "MeshResult", thickness_potential: "Thic
         point_data["drift_over_h"] = dist / h
         drift = _drift_over_h(dist, weights, h)
         normal_angle = {"max": float(angle.max()), "mean": float(np.average(angle, weights=weights[ok]))}
-    return MiddleSurface(points=points, triangles=triangles, point_data=point_data, drift=drift,
-                         normal_angle_deg=normal_angle, reference=reference,
+    return MiddleSurface(points=points, triangles=triangles, area=float(weights.sum()), point_data=point_data,
+                         drift=drift, normal_angle_deg=normal_angle, reference=reference,
                          exact_mean_drift_over_h=scene.geometry.exact_mean_drift_over_h(),
-                         surface_area=float(weights.sum()), timings={"middle_surface": time.perf_counter() - t0})
+                         timings={"middle_surface": time.perf_counter() - t0})

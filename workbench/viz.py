@@ -111,33 +111,35 @@ def to_pyvista(mesh, fields: dict, subdivision: int = 2):
     return sample_fields(mesh, fields, subdivision).to_pyvista()
 
 
+def _potential_fields(results) -> dict:
+    fields = {POTENTIALS[name].field: sol.value for name, sol in results.potentials.items()}
+    if results.thickness_potential is not None:
+        fields["V3"] = results.thickness_potential.gf
+    return fields
+
+
+def _frame_names(potentials: dict) -> tuple[str, str, str]:
+    """n0 and the frame's tangents: t1, t2 where face-pair potentials V1, V2 exist, else V1, V2."""
+    return ("n0", "t1", "t2") if "V1" in potentials else ("n0", "V1", "V2")
+
+
 def result_fields(results) -> dict:
     """The fields of a pipeline :class:`~workbench.pipeline.Results` worth drawing: every solved
     potential (V3, Vtheta, Vz, Vphi, face-pair V1/V2), and n0, V1, V2 of the frame where computed
     (the frame's tangents are named t1, t2 when face-pair potentials V1, V2 exist)."""
-    fields = {POTENTIALS[name].field: sol.value for name, sol in results.potentials.items()}
-    if results.thickness_potential is not None:
-        fields["V3"] = results.thickness_potential.gf
-    if results.frames is not None and "V1" in fields:
-        fields["n0"] = results.frames.normal
-        fields["t1"] = results.frames.tangent1
-        fields["t2"] = results.frames.tangent2
-    elif results.frames is not None:
-        fields["n0"] = results.frames.normal
-        fields["V1"] = results.frames.tangent1
-        fields["V2"] = results.frames.tangent2
+    fields = _potential_fields(results)
+    frame = results.frames
+    if frame is not None:
+        fields.update(zip(_frame_names(fields), (frame.normal, frame.tangent1, frame.tangent2)))
     return fields
 
 
 def result_arrays(results) -> SampledGrid:
     """:func:`result_fields` sampled on the scene's ``viz.subdivision``, as arrays (the frame's
     three vectors through its stacked field: the same values, grad V3 evaluated once)."""
-    fields = result_fields(results)
-    frame = results.frames
-    if frame is not None and frame.stacked is not None:
-        names = ("n0", "t1", "t2") if "t1" in fields else ("n0", "V1", "V2")
-        if all(fields.get(n) is cf for n, cf in zip(names, (frame.normal, frame.tangent1, frame.tangent2))):
-            fields = {**{k: v for k, v in fields.items() if k not in names}, names: frame.stacked}
+    fields = _potential_fields(results)
+    if results.frames is not None:
+        fields[_frame_names(fields)] = results.frames.stacked
     return sample_fields(results.mesh.mesh, fields, results.scene.viz.subdivision)
 
 
