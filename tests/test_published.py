@@ -8,10 +8,12 @@ converged to 1e-12, so a recomputed discrete quantity agrees with the published 
 relative; errors against a reference are compared to 1 % of their own size (an error of 1e-8 is
 the difference of two numbers ~1e4 and carries rounding at 1e-12 relative)."""
 import csv
+import dataclasses
 import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from workbench import load_scene
@@ -133,7 +135,7 @@ def test_sweep_benchmark(name, tmp_path):
         for key in ("capacitance", "kappa_h"):
             assert new[key] == pytest.approx(float(old[key]), rel=1e-9)
         for key in ("max_drift_over_h", "mean_drift_over_h", "max_normal_angle_deg"):
-            # isosurface points from marching tetrahedra + Newton projection: deterministic
+            # isosurface points from marching tetrahedra + roots along the lattice edges: deterministic
             assert new[key] == pytest.approx(float(old[key]), rel=1e-6)
 
 
@@ -424,6 +426,8 @@ def test_readme_default_run_numbers_are_the_benchmarks():
     assert (f"{run['median_wall_s']:.2f} s and {run['peak_rss_mib']:.0f} MiB\n  against "
             f"{bare['median_wall_s']:.2f} s and {bare['peak_rss_mib']:.0f} MiB") in readme
     assert f"a wall ratio of {run['wall_ratio']:.2f}" in readme
+    same_mesh = rows["bare script, the run's mesh (--optimize-steps 1)"]
+    assert f"{run['median_wall_s'] / same_mesh['median_wall_s']:.2f} against the script on\n  the run's own mesh" in readme
     assert f"takes the ratio to {rows['workbench run, viz.subdivision=1']['wall_ratio']:.2f}" in readme
     assert f"`--png` adds {rows['workbench run --png']['median_wall_s'] - run['median_wall_s']:.1f} s" in readme
     stages = data["workbench_stage_median_s"]
@@ -507,6 +511,27 @@ def test_the_middle_surface_lattice_table():
         assert (f"| {name} | {mean:.6f} | {100 * errors[sub]:.2f} % | {summary['normal_angle_deg']['mean']:.3f} |"
                 in doc), sub
     assert errors[3] < errors[2] < 2e-3 < errors[1]
+
+
+def test_the_max_normal_angle_grows_with_the_lattice():
+    """docs/theory.md §8 (Fig. 5): the max angle of n0 is a max over the surface's vertices and grows
+    with the subdivision, the mean settles and the max drift stays (the sphere_kh point R = 60 µm,
+    recomputed: deterministic meshes and solves, the printed digits)."""
+    theory = " ".join((ROOT / "docs" / "theory.md").read_text().split())
+    scene = load_scene(GEOMETRIES / "sphere.toml", ["order=3", "mesh.min_layers=2", "mesh.maxh=30.0", "geometry.R=60.0",
+                                                    "geometry.h=15.0", "needs=['middle_surface']"])
+    cache, angles, drifts = StageCache(), [], []
+    for sub in (1, 2, 3, 4):
+        middle = run_scene(scene.replace(viz=dataclasses.replace(scene.viz, subdivision=sub)), cache,
+                           progress=False).middle_surface
+        angles.append(middle.normal_angle_deg)
+        drifts.append(middle.drift["max_drift_over_h"])
+    maxima = ", ".join(f"{a['max']:.2f}°" for a in angles[:3]) + f", {angles[3]['max']:.2f}°"
+    means = ", ".join(f"{a['mean']:.3f}°" for a in angles[:2]) + ", " + ", ".join(f"{a['mean']:.4f}°" for a in angles[2:])
+    assert f"`sphere_kh` (order 3) {maxima} at 1–4 subdivisions" in theory
+    assert f"settles ({means})" in theory
+    assert all(f"{d:.4f} h" == f"{drifts[0]:.4f} h" for d in drifts) and f"stays at {drifts[0]:.4f} h" in theory
+    assert angles[3]["max"] > angles[2]["max"] > angles[1]["max"] and angles[3]["mean"] < angles[1]["mean"]
 
 
 def _mesh_optimization_table_row(r):
@@ -603,6 +628,31 @@ def test_surfaces_benchmark_row(row, tmp_path):
 @pytest.mark.parametrize("row", _surfaces_rows(False), ids=lambda r: f"k{r['subdivisions']} curved={r['curved']}")
 def test_surfaces_benchmark_other_row(row, tmp_path):
     _check_surfaces_row(row, tmp_path)
+
+
+def test_readme_surfaces_table_is_the_benchmark():
+    """README's accuracy table of the triangulated Table 1 ellipsoid, read back from surfaces.json
+    (two significant digits, the drift to 3 decimals, the angle to 0.01°)."""
+    data = published("surfaces")
+    readme = (ROOT / "README.md").read_text()
+
+    def two(x):
+        return np.format_float_positional(x, precision=2, fractional=False, unique=False).rstrip(".")
+
+    def exp(x):
+        mantissa, exponent = f"{x:.1e}".split("e")
+        return f"{mantissa}e{int(exponent)}"
+
+    ref = data["reference_csg"]
+    assert (f"| mean drift/h (CSG {ref['mean_drift_over_h']:.4f}) | max n0 angle (CSG "
+            f"{ref['n0_angle_max_deg']:.2f}°) |") in readme
+    rows = {(r["subdivisions"], r["curved"]): r for r in data["rows"]}
+    for k in (2, 3, 4, 5):
+        curved, straight = rows[k, True], rows[k, False]
+        triangles = f"{curved['triangles']:,}".replace(",", " ")
+        assert (f"| {triangles} | {two(curved['median_edge_um'])} µm | {exp(curved['capacitance_rel_error'])} | "
+                f"{exp(straight['capacitance_rel_error'])} | {two(curved['boundary_to_exact_um'])} µm | "
+                f"{curved['mean_drift_over_h']:.3f} | {curved['n0_angle_max_deg']:.2f}° |") in readme, k
 
 
 def test_surfaces_benchmark_reference():

@@ -1,8 +1,10 @@
-"""The VTU writer and the vectorized marching tetrahedra, on cases with exact answers."""
+"""The VTU writer, the vectorized marching tetrahedra and the roots along lattice edges, on cases
+with exact answers."""
 import numpy as np
 import pytest
 
-from workbench.midsurface import marching_tets
+from workbench import midsurface
+from workbench.midsurface import edge_roots, marching_tets
 from workbench.vtu import SampledGrid, write_vtu
 
 
@@ -91,6 +93,67 @@ def test_nothing_crossed_gives_an_empty_surface():
     xyz, tets = _cube_tets(2)
     points, triangles, _, _ = marching_tets(xyz, tets, np.ones(len(xyz)))
     assert points.shape == (0, 3) and triangles.shape == (0, 3)
+
+
+def test_the_edge_table_and_the_sort_give_the_same_surface(monkeypatch):
+    """Crossed edges are numbered through a table of flags where the lattice is local (here: points
+    within 92 of each other) and by np.unique otherwise: the same points, triangles and edges."""
+    xyz, tets = _cube_tets(8)
+    values = np.linalg.norm(xyz - 0.5, axis=1) - 0.3
+    dense = marching_tets(xyz, tets, values)
+    monkeypatch.setattr(midsurface, "DENSE_EDGE_FLAGS", 0)
+    for by_table, by_sort in zip(dense, marching_tets(xyz, tets, values)):
+        assert np.array_equal(by_table, by_sort)
+
+
+# Brent's safeguard makes the steps at least halve every two steps (ratio <= 1/sqrt 2), so after a
+# step below tol the root is within tol / (1 - 1/sqrt 2) ~ 3.4 tol
+ROOT_BOUND = 3.5
+
+
+def test_edge_roots_find_known_roots_to_their_tolerance():
+    """Roots r on [0, 1] of a smooth function (inverse quadratic interpolation: a few evaluations),
+    of a steep one whose chord is far off (the bisection safeguard), and of segments that end on the
+    root (never evaluated). Only the segments not yet converged are evaluated again."""
+    rng = np.random.default_rng(5)
+    r = rng.uniform(0.02, 0.98, 300)
+    tol = 1e-10
+    for function, most in ((lambda s, r: (s - r) * (1 + s * s), 6), (lambda s, r: np.tanh(40 * (s - r)), 60)):
+        calls = []
+
+        def value_at(index, s, function=function):
+            calls.append(len(index))
+            return function(s, r[index])
+
+        s = edge_roots(value_at, function(0.0, r), function(1.0, r), tol=tol)
+        assert np.abs(s - r).max() < ROOT_BOUND * tol
+        assert len(calls) <= most and calls == sorted(calls, reverse=True)
+    ends = edge_roots(lambda index, s: pytest.fail("a root at an end needs no evaluation"),
+                      np.array([0.0, 1.0]), np.array([-1.0, 0.0]))
+    assert ends.tolist() == [0.0, 1.0]
+
+
+def test_the_middle_surface_lies_on_the_discrete_v3_zero(monkeypatch):
+    """The isosurface's points are V3 = 0 to round-off, evaluated in the elements they came from
+    (sphere R = 30, h = 15 µm, order 3, one layer: the roots along the curved lattice edges)."""
+    from workbench import scene_from_dict
+    from workbench.pipeline import StageCache, run_scene
+
+    residuals = []
+
+    def recording(value_at, v_start, v_end, **options):
+        roots = edge_roots(value_at, v_start, v_end, **options)
+        residuals.append(np.abs(value_at(np.arange(len(roots)), roots)).max())
+        return roots
+
+    monkeypatch.setattr(midsurface, "edge_roots", recording)
+    scene = scene_from_dict({"kind": "sphere", "order": 3, "geometry": {"R": 30.0, "h": 15.0},
+                             "mesh": {"min_layers": 1}, "needs": ["middle_surface"]})
+    summary = run_scene(scene, StageCache(), progress=False).summary()
+    # V3 runs from -h/2 to h/2 (15 µm) over ~4 lattice edges: a root to 3.5e-10 of an edge is V3 to
+    # ~1.3e-9 at most (the superlinear steps give round-off: 1e-14, measured)
+    assert residuals and residuals[0] < 1.3e-9
+    assert summary["mid_surface"]["mean_drift_over_h"] == pytest.approx(0.125, rel=2e-3)  # closed form h/(4R)
 
 
 @pytest.mark.parametrize("compress", [False, True])

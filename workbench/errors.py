@@ -31,7 +31,8 @@ class NetgenFailure(MeshingError):
 
 
 class SolverError(WorkbenchError, RuntimeError):
-    """A linear solve did not reach its tolerance; ``history`` holds the residuals."""
+    """A solve did not reach its tolerance (a linear solve: ``history`` holds the residuals; the
+    middle surface's roots along the lattice edges)."""
 
     def __init__(self, message, history=()):
         super().__init__(message)

@@ -11,10 +11,11 @@ from __future__ import annotations
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from .errors import SolverError
 from .sampling import evaluate_mapped, subdivided_tets
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -24,8 +25,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .meshing import MeshResult
     from .potentials import ThicknessPotential
 
-__all__ = ["MiddleSurface", "middle_surface", "midsurface_drift", "extract_isosurface", "marching_tets",
-           "to_polydata"]
+__all__ = ["MiddleSurface", "middle_surface", "midsurface_drift", "extract_isosurface", "edge_roots",
+           "marching_tets", "to_polydata"]
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,27 @@ for _code, _triangles in _CASES.items():
         _EDGE_TABLE[_code, _k] = _triangle
 
 
+# the largest table of flags (bytes) that _unique_edges builds instead of sorting
+DENSE_EDGE_FLAGS = 100_000_000
+
+
+def _unique_edges(low: np.ndarray, high: np.ndarray, n: int):
+    """The distinct edges (low < high point numbers) in increasing order, and each input edge's
+    position among them. The crossed edges of a lattice join near points (point numbers within 16
+    of each other on the element-major lattice): one flag per (low, high - low) marks them in a
+    table of n x span bytes, 3x faster than np.unique's sort (measured: 8 against 28 ms for 3.7e5
+    edges); a lattice without that locality falls back to the sort."""
+    span = int((high - low).max()) + 1
+    if n * span > DENSE_EDGE_FLAGS:
+        key, inverse = np.unique(low * n + high, return_inverse=True)
+        return key // n, key % n, inverse
+    flat = low * span + (high - low)
+    used = np.zeros(n * span, dtype=bool)
+    used[flat] = True
+    key = np.flatnonzero(used)
+    return key // span, key // span + key % span, np.searchsorted(key, flat)
+
+
 def marching_tets(xyz: np.ndarray, tets: np.ndarray, values: np.ndarray, merge_tol: float = 1e-6):
     """The surface values = 0 of a field linear on each tetrahedron (vectorized marching tetrahedra).
 
@@ -172,10 +194,8 @@ def marching_tets(xyz: np.ndarray, tets: np.ndarray, values: np.ndarray, merge_t
     local = np.concatenate([_EDGE_TABLE[code, 0], _EDGE_TABLE[code[second], 1]])  # (k, 3, 2)
     cut = np.concatenate([cut, cut[second]])
     ends = cut[np.arange(len(cut))[:, None, None], local]  # (k, 3, 2) lattice point pairs
-    n = len(xyz)
-    key, corner = np.unique((np.minimum(ends[..., 0], ends[..., 1]) * n
-                             + np.maximum(ends[..., 0], ends[..., 1])).ravel(), return_inverse=True)
-    e0, e1 = key // n, key % n
+    e0, e1, corner = _unique_edges(np.minimum(ends[..., 0], ends[..., 1]).ravel(),
+                                   np.maximum(ends[..., 0], ends[..., 1]).ravel(), len(xyz))
     v0, v1 = values[e0], values[e1]
     weights = v0 / (v0 - v1)
     points = xyz[e0] + weights[:, None] * (xyz[e1] - xyz[e0])
@@ -195,52 +215,98 @@ def marching_tets(xyz: np.ndarray, tets: np.ndarray, values: np.ndarray, merge_t
     return points[pick], triangles[keep], np.column_stack([e0[pick], e1[pick]]), weights[pick]
 
 
-def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, newton_steps: int = 2):
-    """V3 = 0 as (points, triangles, n0 values or None): marching tetrahedra on the curved
-    subdivided mesh, then ``newton_steps`` projections x <- x - V3 grad V3 / |grad V3|^2 of every
-    vertex onto the discrete isosurface (linear interpolation alone is off by O(spacing^2 *
-    curvature)). With ``normal`` given, its values at the points before the last, second-order-small
-    step are returned.
+def edge_roots(value_at: Callable[[np.ndarray, np.ndarray], np.ndarray], v_start: np.ndarray, v_end: np.ndarray,
+               tol: float = 1e-10, max_evaluations: int = 60) -> np.ndarray:
+    """The root s in [0, 1] of f along each of n segments, f(0) = ``v_start`` and f(1) = ``v_end``
+    of opposite signs (or one of them 0), from ``value_at(index, s)``: f of the segments ``index``
+    at parameters ``s``. Inverse quadratic interpolation through the bracket's ends and the point
+    that left it, regula falsi where that leaves the bracket, and a bisection where a step is not
+    below half the step two steps before (Brent's safeguard: the steps at least halve every two,
+    so the root is within ~3.4 ``tol`` of where a segment stops), vectorized over the segments not
+    yet converged. A segment stops when its step is below ``tol`` (the steps fall superlinearly:
+    ~5e-2, 6e-4, 7e-7, 1e-12 on the sphere's middle surface, so its root is then exact to
+    round-off).
 
-    Each vertex keeps the element and the reference coordinates it came from (interpolated along
-    its lattice edge, inside one element), so the projection steps evaluate in that element,
-    dxi = J^-1 dx, without point location (which cost 0.6 s per step for 64k points, measured).
-    A vertex that steps past its element's face (by ~1e-3 of the element) keeps its element."""
-    from ngsolve import CF, InnerProduct, Inv, TaskManager, grad, x, y, z
-    from ngsolve.fem import specialcf
+    Raises SolverError naming the segments that have not converged in ``max_evaluations``
+    (bisection alone reaches 1e-12 in 40)."""
+    a, fa = np.zeros(len(v_start)), np.array(v_start, dtype=float)
+    b, fb = np.ones(len(v_end)), np.array(v_end, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(fa == fb, 0.5, fa / (fa - fb))  # the first guess: the chord (regula falsi)
+    roots = s.copy()
+    active = np.flatnonzero((fa != 0) & (fb != 0))  # (a lattice point on V = 0 is its own root)
+    # Brent's safeguard: a step not below half the step two steps ago is replaced by a bisection
+    step_1, step_2 = np.full(len(s), np.inf), np.full(len(s), np.inf)
+    for _ in range(max_evaluations):
+        if not len(active):
+            return roots
+        sa, f = s[active], np.asarray(value_at(active, s[active]), dtype=float)
+        aa, fa_, bb, fb_ = a[active], fa[active], b[active], fb[active]
+        # the end with f's sign moves to s; the point it leaves is the third for the interpolation
+        left = np.sign(f) == np.sign(fa_)
+        ca, fca = np.where(left, aa, bb), np.where(left, fa_, fb_)
+        aa, fa_ = np.where(left, sa, aa), np.where(left, f, fa_)
+        bb, fb_ = np.where(left, bb, sa), np.where(left, fb_, f)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            iqi = (aa * fb_ * fca / ((fa_ - fb_) * (fa_ - fca)) + bb * fa_ * fca / ((fb_ - fa_) * (fb_ - fca))
+                   + ca * fa_ * fb_ / ((fca - fa_) * (fca - fb_)))
+            chord = aa - fa_ * (bb - aa) / (fb_ - fa_)
+        lo, hi = np.minimum(aa, bb), np.maximum(aa, bb)
+        step_to = np.where(np.isfinite(iqi) & (iqi > lo) & (iqi < hi), iqi, chord)
+        slow = ~np.isfinite(step_to) | (np.abs(step_to - sa) > 0.5 * step_2[active])
+        step_to = np.where(slow, 0.5 * (lo + hi), step_to)
+        step = np.abs(step_to - sa)
+        done = (f == 0) | (step <= tol) | (hi - lo <= tol)
+        roots[active] = np.where(f == 0, sa, step_to)
+        a[active], fa[active], b[active], fb[active] = aa, fa_, bb, fb_
+        step_2[active], step_1[active] = step_1[active], step
+        s[active] = step_to
+        active = active[~done]
+    if len(active):
+        raise SolverError(f"{len(active)} of {len(roots)} edge roots did not converge to {tol:g} in "
+                           f"{max_evaluations} evaluations (the first at index {int(active[0])})")
+    return roots
+
+
+def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, tol: float = 1e-10):
+    """V3 = 0 as (points, triangles, n0 values or None): marching tetrahedra on the curved
+    subdivided mesh, then every vertex moved along its lattice edge onto the discrete V3 = 0
+    (:func:`edge_roots`; linear interpolation alone is off by O(spacing^2 * curvature)). With
+    ``normal`` given, its values at the points.
+
+    Each vertex keeps the element and the reference coordinates of its lattice edge (both ends lie
+    in one element), so V3 is evaluated there without point location (which cost 0.6 s per step
+    for 64k points, measured). Along the edge only V3 is needed: ~3 evaluations of V3 cost less
+    than one of the Newton step -V3 J^-1 grad V3 / |grad V3|^2 that this replaced (6 ms against
+    27 ms at 6.1e4 points, measured; the mean drift moved by at most 1.6e-5 relative in the Fig. 5
+    sweeps). Neighbouring elements' curved lattices agree on their shared faces, and so do their
+    roots."""
+    from ngsolve import CF, TaskManager, x, y, z
 
     xyz, tets, mapped = subdivided_tets(mesh, subdivision)
     v3 = evaluate_mapped(potential_gf, mapped)[:, 0]
     points, triangles, edges, w = marching_tets(xyz, tets, v3)
     if not len(points):
         return points, triangles, (np.zeros((0, 3)) if normal is not None else None)
-    located = mapped[edges[:, 0]]  # both ends of a lattice edge lie in one element
+    located = mapped[edges[:, 0]]
     ref = np.column_stack([mapped[name] for name in ("x", "y", "z")])
-    xi = ref[edges[:, 0]] + w[:, None] * (ref[edges[:, 1]] - ref[edges[:, 0]])
-    # the step in reference coordinates, dxi = J^-1 dx = -V3 J^-1 grad V3 / |grad V3|^2, in one
-    # compiled field with n0 (a chord step that keeps the first direction is cheaper, but off by
-    # 1.5e-5 in the mean drift at kappa h = 1, measured; full steps agree to 2e-7 there)
-    g = grad(potential_gf)
-    step_fields = [CF((potential_gf, Inv(specialcf.JacobianMatrix(3)) * g / InnerProduct(g, g)) + extra).Compile()
-                   for extra in ((), (normal,) if normal is not None else ())]  # (n0 at the last step only)
-    normal_values = None
-    for k in range(newton_steps):
-        located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
-        with TaskManager():  # evaluation in parallel: half the time on 2 cores (measured)
-            values = np.asarray(step_fields[k == newton_steps - 1](located), dtype=float).reshape(len(points), -1)
-        step = values[:, :1] * values[:, 1:4]
-        step[~np.isfinite(step).all(axis=1)] = 0.0  # (grad V3 = 0: no step)
-        if normal is not None and k == newton_steps - 1:
-            normal_values = values[:, 4:7]
-        # a vertex on an element face may step a little past it: it stays with its element, whose
-        # polynomials extend smoothly (they differ from the neighbour's there by the jump of the
-        # normal derivative times a step of ~1e-3 of the element: far below the discretization error)
-        xi = xi - step
-    located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
+    start, direction = ref[edges[:, 0]], ref[edges[:, 1]] - ref[edges[:, 0]]
+
+    def value_at(index, s):
+        # (a subset is a copy, element-major like the points, which keeps evaluation fast)
+        where = located if len(index) == len(located) else located[index]
+        xi = start[index] + s[:, None] * direction[index]
+        where["x"], where["y"], where["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
+        return np.asarray(potential_gf(where), dtype=float).ravel()
+
+    # evaluation in parallel (half the time on 2 cores, measured), in one task manager for all the
+    # steps (starting it costs up to 5 ms)
     with TaskManager():
-        if normal is not None and normal_values is None:  # (no projection step: n0 where it ended)
-            normal_values = np.asarray(normal(located), dtype=float).reshape(len(points), -1)
+        s = edge_roots(value_at, v3[edges[:, 0]], v3[edges[:, 1]], tol=tol)
+        xi = start + s[:, None] * direction
+        located["x"], located["y"], located["z"] = xi[:, 0], xi[:, 1], xi[:, 2]
         points = np.asarray(CF((x, y, z))(located), dtype=float).reshape(-1, 3)
+        normal_values = np.asarray(normal(located), dtype=float).reshape(-1, 3) if normal is not None else None
     return points, triangles, normal_values
 
 
