@@ -457,15 +457,19 @@ def test_readme_default_run_numbers_are_the_benchmarks():
                 f"{m['readout_s']:.2f} | {m['picture_s']:.2f} |") in performance
     assert f"Medians of {runs} runs (`--runs {runs}`" in performance
     others = [median["20.0"], median["17.5"]]
-    solve = sorted(f"{m['solve_s']:.1f}" for m in others)
-    view = sorted(f"{m['solve_and_view_s']:.1f}" for m in others)
+    def span(key):  # "a-b", or "a" where the two moves round alike
+        low, high = sorted(f"{m[key]:.1f}" for m in others)
+        return low if low == high else f"{low}-{high}"
+
     folded = median["12.5"]  # (its curved elements fold: made finer there)
-    assert (f"re-solve {solve[0]}-{solve[1]} s in the kernel, {view[0]}-{view[1]} s with the 3D update, "
+    assert (f"re-solve {span('solve_s')} s in the kernel, {span('solve_and_view_s')} s with the 3D update, "
             f"{folded['solve_s']:.2f} s ({folded['solve_and_view_s']:.2f} s with it) where a thinner shell's curved "
-            f"elements fold and the mesh is made finer there, `mesh.curving = \"local\"`: within the 1.5 s goal, "
-            f"medians of {runs} runs") in flat
-    # (README: the goal met in the median at every move, the 3D update included)
-    assert all(m["solve_and_view_s"] <= 1.5 for m in median.values())
+            f"elements fold and the mesh is made finer there, `mesh.curving = \"local\"`: within the 1.5 s goal "
+            f"in the kernel, not with the 3D update where the elements fold, medians of {runs} runs") in flat
+    # (README: the goal met in the kernel's median at every move; with the 3D update everywhere but
+    # where the elements fold)
+    assert all(m["solve_s"] <= 1.5 for m in median.values())
+    assert folded["solve_and_view_s"] > 1.5 and all(m["solve_and_view_s"] <= 1.5 for m in others)
     slowest = max(fresh, key=lambda r: r["solve_s"])
     assert (f"the slowest of the {len(fresh)} moves took {slowest['solve_s']:.2f} s in the kernel, "
             f"{max(r['solve_and_view_s'] for r in fresh):.2f} s with the 3D update") in " ".join(performance.split())
