@@ -12,11 +12,11 @@ right-hand side:
   (sparse Cholesky): if the AMG were what grows, the exact coarse solve would not;
 - the same ellipsoid generated afresh by Netgen at maxh 20, 10, 5 µm;
 - the unit cube with u = 0 on its faces, exact coarse solve, on Netgen meshes refined uniformly
-  (``ngmesh.Refine()``, as the workbench refines) and on meshes generated afresh at the same
-  sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
+  (``ngmesh.Refine()``, as the workbench refines), refined by NGSolve's bisection
+  (``Mesh.Refine()``) and on meshes generated afresh at the same sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
   regular tetrahedron) to tell the elements' shapes from the refinement's structure.
 
-Prints the table and writes benchmarks/results/schwarz_condition.json (about 3 min on 2 cores).
+Prints the table and writes benchmarks/results/schwarz_condition.json (about 4 min on 2 cores).
 
     python benchmarks/schwarz_condition.py [--max-refinements 2] [--cube-refinements 3]
 """
@@ -103,6 +103,11 @@ def case_mesh(geometry: str, how: str, refinements: int):
         return mesh_scene(scene).mesh, "outer|inner"
     if how == "generated":
         return Mesh(unit_cube.GenerateMesh(maxh=0.25 / 2 ** refinements)), ".*"
+    if how == "bisected":  # NGSolve's own refinement (repeated bisection), not Netgen's red one
+        mesh = Mesh(unit_cube.GenerateMesh(maxh=0.25))
+        for _ in range(refinements):
+            mesh.Refine()
+        return mesh, ".*"
     cube = unit_cube.GenerateMesh(maxh=0.25)
     for _ in range(refinements):
         cube.Refine()  # Netgen's red refinement, as workbench.meshing.uniform_refine
@@ -110,7 +115,8 @@ def case_mesh(geometry: str, how: str, refinements: int):
 
 
 CASES = [("ellipsoid", "refined", ("h1amg", "sparsecholesky")), ("ellipsoid", "generated", ("sparsecholesky",)),
-         ("cube", "refined", ("sparsecholesky",)), ("cube", "generated", ("sparsecholesky",))]
+         ("cube", "refined", ("sparsecholesky",)), ("cube", "generated", ("sparsecholesky",)),
+         ("cube", "bisected", ("sparsecholesky",))]
 # the ellipsoid generated afresh at maxh 20, 10, 5 µm (the h = 15 µm shell; 5 µm: about three
 # tetrahedra across the thickness)
 ELLIPSOID_MAXH = 20.0

@@ -370,7 +370,7 @@ def test_schwarz_condition_benchmark_large_row(row):
 def test_schwarz_condition_findings():
     """docs/performance.md's reading of schwarz_condition.json: the AMG is not what grows (the exact
     coarse solve gives the same kappa and iterations), the condition number grows under refinement,
-    and on the cube a mesh generated at the same size keeps it."""
+    red or by bisection, and on the cube a mesh generated at the same size keeps it."""
     rows = published("schwarz_condition")["rows"]
     doc = (ROOT / "docs/performance.md").read_text()
 
@@ -383,9 +383,10 @@ def test_schwarz_condition_findings():
         # (the AMG's estimate varies by 3.7 % between runs, see above)
         assert a["kappa"] == pytest.approx(e["kappa"], rel=0.06) and abs(a["iterations"] - e["iterations"]) <= 2
     refined, generated = pick("cube", "refined", "sparsecholesky"), pick("cube", "generated", "sparsecholesky")
-    assert all(b["kappa"] > 1.1 * a["kappa"] for a, b in zip(refined, refined[1:]))
+    bisected = pick("cube", "bisected", "sparsecholesky")  # (NGSolve's bisection: nested too, and it grows too)
+    assert all(b["kappa"] > 1.1 * a["kappa"] for series in (refined, bisected) for a, b in zip(series, series[1:]))
     assert all(b["kappa"] < 1.1 * a["kappa"] for a, b in zip(generated, generated[1:]))
-    for series in (exact, refined, generated):
+    for series in (exact, refined, generated, bisected):
         assert ", ".join(f"{r['kappa']:.1f}" for r in series) in doc
 
 
