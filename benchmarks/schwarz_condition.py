@@ -13,10 +13,12 @@ right-hand side:
 - the same ellipsoid generated afresh by Netgen at maxh 20, 10, 5 µm;
 - the unit cube with u = 0 on its faces, exact coarse solve, on Netgen meshes refined uniformly
   (``ngmesh.Refine()``, as the workbench refines), refined by NGSolve's bisection
-  (``Mesh.Refine()``) and on meshes generated afresh at the same sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
+  (``Mesh.Refine()``), refined and then optimized by Netgen (``OptimizeVolumeMesh``: smoothing
+  and swaps, a new connectivity; also on the ellipsoid, with the workbench's H1-AMG) and on meshes
+  generated afresh at the same sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
   regular tetrahedron) to tell the elements' shapes from the refinement's structure.
 
-Prints the table and writes benchmarks/results/schwarz_condition.json (about 4 min on 2 cores).
+Prints the table and writes benchmarks/results/schwarz_condition.json (about 6 min on 2 cores).
 
     python benchmarks/schwarz_condition.py [--max-refinements 2] [--cube-refinements 3]
 """
@@ -86,10 +88,25 @@ def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
 
 def case_mesh(geometry: str, how: str, refinements: int):
     """(NGSolve mesh, Dirichlet faces) of one case: the scaling ellipsoid or the unit cube,
-    ``"refined"`` ``refinements`` times or ``"generated"`` afresh at maxh / 2^refinements."""
+    ``"refined"`` ``refinements`` times, ``"optimized"`` (refined, then Netgen's volume
+    optimization: OPTIMIZE_STEPS passes of smoothing and edge/face swaps, which change the
+    connectivity; the ellipsoid curved again), ``"bisected"`` (the cube by NGSolve's bisection) or
+    ``"generated"`` afresh at maxh / 2^refinements."""
     from netgen.csg import unit_cube
     from ngsolve import Mesh
 
+    if how == "optimized":
+        from netgen.meshing import MeshingParameters
+        from ngsolve import TaskManager
+
+        mesh, dirichlet = case_mesh(geometry, "refined", refinements)
+        ngmesh = mesh.ngmesh
+        with TaskManager():
+            ngmesh.OptimizeVolumeMesh(MeshingParameters(optsteps3d=OPTIMIZE_STEPS))
+        mesh = Mesh(ngmesh)
+        if geometry == "ellipsoid":
+            mesh.Curve(ORDER)
+        return mesh, dirichlet
     if geometry == "ellipsoid":
         import importlib.util
         spec = importlib.util.spec_from_file_location("scaling", Path(__file__).resolve().parent / "scaling.py")
@@ -116,7 +133,10 @@ def case_mesh(geometry: str, how: str, refinements: int):
 
 CASES = [("ellipsoid", "refined", ("h1amg", "sparsecholesky")), ("ellipsoid", "generated", ("sparsecholesky",)),
          ("cube", "refined", ("sparsecholesky",)), ("cube", "generated", ("sparsecholesky",)),
-         ("cube", "bisected", ("sparsecholesky",))]
+         ("cube", "bisected", ("sparsecholesky",)), ("ellipsoid", "optimized", ("h1amg",)),
+         ("cube", "optimized", ("sparsecholesky",))]
+# the passes of Netgen's volume optimization in the "optimized" cases (its default)
+OPTIMIZE_STEPS = 3
 # the ellipsoid generated afresh at maxh 20, 10, 5 µm (the h = 15 µm shell; 5 µm: about three
 # tetrahedra across the thickness)
 ELLIPSOID_MAXH = 20.0
@@ -136,11 +156,13 @@ def main() -> None:
           f"{'lam max':>8s} {'kappa':>6s} {'its':>4s}", flush=True)
     for geometry, how, coarse_solves in CASES:
         for refinements in range((args.max_refinements if geometry == "ellipsoid" else args.cube_refinements) + 1):
+            t0 = time.perf_counter()
             mesh, dirichlet = case_mesh(geometry, how, refinements)
+            mesh_s = time.perf_counter() - t0  # (generating, refining, optimizing, curving)
             q_min, q_median = shape_quality(mesh)
             for row in measure(mesh, dirichlet, coarse_solves):
                 row.update(geometry=geometry, mesh=how, refinements=refinements, quality_min=q_min,
-                           quality_median=q_median)
+                           quality_median=q_median, mesh_s=mesh_s)
                 rows.append(row)
                 print(f"{geometry + ', ' + how:28s} {refinements:2d} {row['ndof']:8d} {q_min:6.3f} {q_median:6.3f} "
                       f"{row['coarse']:>14s} {row['lambda_min']:8.3f} {row['lambda_max']:8.3f} {row['kappa']:6.2f} "

@@ -386,8 +386,15 @@ def test_schwarz_condition_findings():
     bisected = pick("cube", "bisected", "sparsecholesky")  # (NGSolve's bisection: nested too, and it grows too)
     assert all(b["kappa"] > 1.1 * a["kappa"] for series in (refined, bisected) for a, b in zip(series, series[1:]))
     assert all(b["kappa"] < 1.1 * a["kappa"] for a, b in zip(generated, generated[1:]))
-    for series in (exact, refined, generated, bisected):
+    # Netgen's volume optimization of the refined meshes (a new connectivity): kappa nearly flat
+    shell, cube = pick("ellipsoid", "optimized", "h1amg"), pick("cube", "optimized", "sparsecholesky")
+    assert shell[-1]["kappa"] < 0.5 * amg[-1]["kappa"] and shell[-1]["iterations"] < amg[-1]["iterations"]
+    assert all(o["kappa"] < r["kappa"] for o, r in zip(cube[1:], refined[1:]))
+    for series in (exact, refined, generated, bisected, shell, cube):
         assert ", ".join(f"{r['kappa']:.1f}" for r in series) in doc
+    last, before = shell[-1], amg[-1]
+    assert (f"The solve takes {last['solve_s']:.2f} s instead of\n    {before['solve_s']:.2f} s. But the optimization costs "
+            f"more than it saves at this size: the mesh takes {last['mesh_s']:.2f} s\n    instead of {before['mesh_s']:.2f} s") in doc
 
 
 def test_run_vs_script_outputs(tmp_path):
