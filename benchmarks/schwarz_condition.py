@@ -86,6 +86,25 @@ def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
     return rows
 
 
+def shell_accuracy(mesh) -> dict:
+    """What a mesh of the shell gives: the capacitance error of V3 at ORDER (the workbench's solver,
+    CG + the two-level Schwarz to TOL) against benchmarks/results/thickness.json's reference, and
+    its folded curved elements (the workbench's check)."""
+    from ngsolve import Integrate, TaskManager, grad
+
+    from workbench.meshing import curved_quality
+    from workbench.potentials import solve_laplace
+    from workbench.scene import SolverSpec
+
+    h = 15.0  # the Table 1 shell's thickness
+    reference = json.loads((RESULTS / "thickness.json").read_text())["reference"]["capacitance"]
+    v3 = solve_laplace(mesh, ORDER, {"outer": h / 2, "inner": -h / 2}, SolverSpec(method="cg+schwarz", tol=TOL))
+    with TaskManager():
+        capacitance = Integrate(grad(v3.gf) * grad(v3.gf), mesh, order=2 * ORDER) / h ** 2
+    return {"capacitance_rel_error": abs(capacitance / reference - 1),
+            "inverted_elements": curved_quality(mesh, ORDER)["inverted_elements"]}
+
+
 def case_mesh(geometry: str, how: str, refinements: int):
     """(NGSolve mesh, Dirichlet faces) of one case: the scaling ellipsoid or the unit cube,
     ``"refined"`` ``refinements`` times, ``"optimized"`` (refined, then Netgen's volume
@@ -160,9 +179,10 @@ def main() -> None:
             mesh, dirichlet = case_mesh(geometry, how, refinements)
             mesh_s = time.perf_counter() - t0  # (generating, refining, optimizing, curving)
             q_min, q_median = shape_quality(mesh)
+            accuracy = shell_accuracy(mesh) if geometry == "ellipsoid" else {}
             for row in measure(mesh, dirichlet, coarse_solves):
                 row.update(geometry=geometry, mesh=how, refinements=refinements, quality_min=q_min,
-                           quality_median=q_median, mesh_s=mesh_s)
+                           quality_median=q_median, mesh_s=mesh_s, **accuracy)
                 rows.append(row)
                 print(f"{geometry + ', ' + how:28s} {refinements:2d} {row['ndof']:8d} {q_min:6.3f} {q_median:6.3f} "
                       f"{row['coarse']:>14s} {row['lambda_min']:8.3f} {row['lambda_max']:8.3f} {row['kappa']:6.2f} "

@@ -393,8 +393,14 @@ def test_schwarz_condition_findings():
     for series in (exact, refined, generated, bisected, shell, cube):
         assert ", ".join(f"{r['kappa']:.1f}" for r in series) in doc
     last, before = shell[-1], amg[-1]
-    assert (f"The solve takes {last['solve_s']:.2f} s instead of\n    {before['solve_s']:.2f} s. But the optimization costs "
-            f"more than it saves at this size: the mesh takes {last['mesh_s']:.2f} s\n    instead of {before['mesh_s']:.2f} s") in doc
+    flat = " ".join(doc.split())
+    assert (f"The solve takes {last['solve_s']:.2f} s instead of {before['solve_s']:.2f} s. But the optimization costs "
+            f"more than it saves at this size: the mesh takes {last['mesh_s']:.2f} s instead of {before['mesh_s']:.2f} s") in flat
+    # ... and a better mesh: a lower capacitance error with fewer dofs, no folded curved element
+    assert last["capacitance_rel_error"] < before["capacitance_rel_error"] and last["ndof"] < before["ndof"]
+    assert last["inverted_elements"] == 0 < before["inverted_elements"]
+    assert (f"The capacitance error of V3 at order 3 is {last['capacitance_rel_error']:.1e} instead of "
+            f"{before['capacitance_rel_error']:.1e} with the fewer dofs") in flat
 
 
 def test_run_vs_script_outputs(tmp_path):
