@@ -544,7 +544,7 @@ def test_the_max_normal_angle_grows_with_the_lattice():
                            progress=False).middle_surface
         angles.append(middle.normal_angle_deg)
         drifts.append(middle.drift["max_drift_over_h"])
-    maxima = ", ".join(f"{a['max']:.2f}°" for a in angles[:3]) + f", {angles[3]['max']:.2f}°"
+    maxima = ", ".join(f"{a['max']:.2f}°" for a in angles)
     means = ", ".join(f"{a['mean']:.3f}°" for a in angles[:2]) + ", " + ", ".join(f"{a['mean']:.4f}°" for a in angles[2:])
     assert f"`sphere_kh` (order 3) {maxima} at 1–4 subdivisions" in theory
     assert f"settles ({means})" in theory

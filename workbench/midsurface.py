@@ -233,13 +233,12 @@ def edge_roots(value_at: Callable[[np.ndarray, np.ndarray], np.ndarray], v_start
     b, fb = np.ones(len(v_end)), np.array(v_end, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(fa == fb, 0.5, fa / (fa - fb))  # the first guess: the chord (regula falsi)
-    roots = s.copy()
     active = np.flatnonzero((fa != 0) & (fb != 0))  # (a lattice point on V = 0 is its own root)
     # Brent's safeguard: a step not below half the step two steps ago is replaced by a bisection
     step_1, step_2 = np.full(len(s), np.inf), np.full(len(s), np.inf)
     for _ in range(max_evaluations):
         if not len(active):
-            return roots
+            return s
         sa, f = s[active], np.asarray(value_at(active, s[active]), dtype=float)
         aa, fa_, bb, fb_ = a[active], fa[active], b[active], fb[active]
         # the end with f's sign moves to s; the point it leaves is the third for the interpolation
@@ -257,15 +256,14 @@ def edge_roots(value_at: Callable[[np.ndarray, np.ndarray], np.ndarray], v_start
         step_to = np.where(slow, 0.5 * (lo + hi), step_to)
         step = np.abs(step_to - sa)
         done = (f == 0) | (step <= tol) | (hi - lo <= tol)
-        roots[active] = np.where(f == 0, sa, step_to)
         a[active], fa[active], b[active], fb[active] = aa, fa_, bb, fb_
         step_2[active], step_1[active] = step_1[active], step
-        s[active] = step_to
+        s[active] = np.where(f == 0, sa, step_to)  # (a segment that stops keeps its last s: its root)
         active = active[~done]
     if len(active):
-        raise SolverError(f"{len(active)} of {len(roots)} edge roots did not converge to {tol:g} in "
+        raise SolverError(f"{len(active)} of {len(s)} edge roots did not converge to {tol:g} in "
                            f"{max_evaluations} evaluations (the first at index {int(active[0])})")
-    return roots
+    return s
 
 
 def extract_isosurface(mesh, potential_gf, subdivision: int, normal=None, tol: float = 1e-10):
