@@ -14,11 +14,13 @@ right-hand side:
 - the unit cube with u = 0 on its faces, exact coarse solve, on Netgen meshes refined uniformly
   (``ngmesh.Refine()``, as the workbench refines), refined by NGSolve's bisection
   (``Mesh.Refine()``), refined and then optimized by Netgen (``OptimizeVolumeMesh``: smoothing
-  and swaps, a new connectivity; also on the ellipsoid, with the workbench's H1-AMG) and on meshes
+  and swaps, a new connectivity; also on the ellipsoid, with the workbench's H1-AMG), smoothed by
+  one pass of Netgen's face swaps and node moves after each refinement (``mesh.smooth_refined =
+  1``) or by its node moves alone (the nested connectivity kept; both geometries), and on meshes
   generated afresh at the same sizes, with the shape quality of the tetrahedra (6 sqrt(2) volume / rms edge^3, 1 for the
   regular tetrahedron) to tell the elements' shapes from the refinement's structure.
 
-Prints the table and writes benchmarks/results/schwarz_condition.json (about 6 min on 2 cores).
+Prints the table and writes benchmarks/results/schwarz_condition.json (about 5 min on 2 cores).
 
     python benchmarks/schwarz_condition.py [--max-refinements 2] [--cube-refinements 3]
 """
@@ -109,8 +111,10 @@ def case_mesh(geometry: str, how: str, refinements: int):
     """(NGSolve mesh, Dirichlet faces) of one case: the scaling ellipsoid or the unit cube,
     ``"refined"`` ``refinements`` times, ``"optimized"`` (refined, then Netgen's volume
     optimization: OPTIMIZE_STEPS passes of smoothing and edge/face swaps, which change the
-    connectivity; the ellipsoid curved again), ``"bisected"`` (the cube by NGSolve's bisection) or
-    ``"generated"`` afresh at maxh / 2^refinements."""
+    connectivity; the ellipsoid curved again), ``"smoothed"`` (one pass of face swaps and node
+    moves after each refinement: ``mesh.smooth_refined = 1``), ``"moved"`` (node moves only after
+    each refinement: the nested connectivity kept), ``"bisected"`` (the cube by NGSolve's bisection)
+    or ``"generated"`` afresh at maxh / 2^refinements."""
     from netgen.csg import unit_cube
     from ngsolve import Mesh
 
@@ -123,6 +127,22 @@ def case_mesh(geometry: str, how: str, refinements: int):
         with TaskManager():
             ngmesh.OptimizeVolumeMesh(MeshingParameters(optsteps3d=OPTIMIZE_STEPS))
         mesh = Mesh(ngmesh)
+        if geometry == "ellipsoid":
+            mesh.Curve(ORDER)
+        return mesh, dirichlet
+    if how in ("smoothed", "moved") and refinements:
+        from workbench.meshing import uniform_refine
+
+        mesh, dirichlet = case_mesh(geometry, how, refinements - 1)
+        if how == "smoothed":  # the workbench's own path
+            mesh = uniform_refine(mesh, 1)
+        else:
+            from netgen.meshing import MeshingParameters
+
+            ngmesh = mesh.ngmesh
+            ngmesh.Refine()
+            ngmesh.OptimizeVolumeMesh(MeshingParameters(optimize3d="m", optsteps3d=1))
+            mesh = Mesh(ngmesh)
         if geometry == "ellipsoid":
             mesh.Curve(ORDER)
         return mesh, dirichlet
@@ -153,7 +173,9 @@ def case_mesh(geometry: str, how: str, refinements: int):
 CASES = [("ellipsoid", "refined", ("h1amg", "sparsecholesky")), ("ellipsoid", "generated", ("sparsecholesky",)),
          ("cube", "refined", ("sparsecholesky",)), ("cube", "generated", ("sparsecholesky",)),
          ("cube", "bisected", ("sparsecholesky",)), ("ellipsoid", "optimized", ("h1amg",)),
-         ("cube", "optimized", ("sparsecholesky",))]
+         ("cube", "optimized", ("sparsecholesky",)), ("ellipsoid", "smoothed", ("h1amg",)),
+         ("cube", "smoothed", ("sparsecholesky",)), ("ellipsoid", "moved", ("h1amg",)),
+         ("cube", "moved", ("sparsecholesky",))]
 # the passes of Netgen's volume optimization in the "optimized" cases (its default)
 OPTIMIZE_STEPS = 3
 # the ellipsoid generated afresh at maxh 20, 10, 5 µm (the h = 15 µm shell; 5 µm: about three

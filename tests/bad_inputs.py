@@ -115,6 +115,7 @@ CASES = [
     (run("ellipsoid.toml", "mesh.curving=straight"), 2, "mesh.curving = 'straight'"),
     (run("ellipsoid.toml", "mesh.optimize_steps=-1"), 2, "mesh.optimize_steps = -1"),
     (run("ellipsoid.toml", "mesh.optimize_steps=1.5"), 2, "mesh.optimize_steps = 1.5: must be an integer"),
+    (run("ellipsoid.toml", "mesh.smooth_refined=11"), 2, "mesh.smooth_refined = 11: must be between 0"),
     (run("ellipsoid.toml", "mesh.max_elements=0"), 2, "mesh.max_elements = 0"),
     (run("ellipsoid.toml", "solver.method=lu"), 2, "solver.method = 'lu'"),
     (run("ellipsoid.toml", "solver.tol=2"), 2, "solver.tol = 2.0"),

@@ -208,3 +208,57 @@ def test_optimize_steps_are_netgens_optimization_passes():
         assert np.array_equal(ours[steps][0], netgen[0]) and ours[steps][1] == netgen[1], steps
     for steps in (0, 1):
         assert len(ours[steps][0]) != len(ours[3][0]) or not np.array_equal(ours[steps][0], ours[3][0]), steps
+
+
+def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_folds():
+    """mesh.smooth_refined = 1 (Netgen's face swaps and node moves after each refinement) on the
+    324-tet sphere refined twice at order 3: the surfaces' points are the nested mesh's, the
+    interior points move, the worst tetrahedron gets rounder. The nested mesh's flattened
+    tetrahedra at the curved faces fold when curved (28, measured) and hold its volume error at
+    4.5e-5 (the geometry-error floor of a refined coarse mesh); smoothed, none folds and the error
+    is 1.9e-7 (6.9e-10 at order 4, measured). The V3 capacitance stays within the nested mesh's
+    error of the exact one, and the same scene gives the same mesh again."""
+    import numpy as np
+    from ngsolve import BND, CF, Integrate
+
+    from workbench.pipeline import StageCache, run_scene
+
+    def run(passes):
+        data = dict(SPHERE75, order=3, needs=["thickness_potential"],
+                    mesh=dict(SPHERE75["mesh"], refinements=2, curving="keep", smooth_refined=passes))
+        scene = scene_from_dict(data)
+        return scene, run_scene(scene, StageCache(), progress=False)
+
+    def shape_min(mesh, points):
+        tets = np.array([[v.nr for v in el.vertices] for el in mesh.Elements()])
+        p = points[tets]
+        volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
+        rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
+                               for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
+        return (6 * np.sqrt(2) * volume / rms ** 3).min()
+
+    def surface_and_interior(mesh, points):  # each set of points in one order (lexicographic)
+        on_surface = np.unique([v.nr for el in mesh.Elements(BND) for v in el.vertices])
+        interior = np.setdiff1d(np.arange(len(points)), on_surface)
+        return [points[i][np.lexsort(points[i].T[::-1])] for i in (on_surface, interior)]
+
+    scene, nested = run(0)
+    _, smoothed = run(1)
+    _, again = run(1)
+    a, b = nested.mesh.mesh, smoothed.mesh.mesh
+    pa, pb = (np.array([v.point for v in m.vertices]) for m in (a, b))
+    assert pa.shape == pb.shape  # (swaps and moves: no point added or removed)
+    # (the swaps after the first refinement change its edges, so the second numbers its new
+    # points otherwise: compare the points, not their numbers)
+    (surface_a, interior_a), (surface_b, interior_b) = surface_and_interior(a, pa), surface_and_interior(b, pb)
+    assert np.array_equal(surface_a, surface_b)
+    assert len(interior_a) == len(interior_b) and not np.array_equal(interior_a, interior_b)
+    assert shape_min(b, pb) > 1.2 * shape_min(a, pa)
+    exact_volume = scene.geometry.exact_volume()
+    volume_errors = [abs(Integrate(CF(1), m, order=8) / exact_volume - 1) for m in (a, b)]
+    assert nested.mesh.quality["inverted_elements"] > 10 and volume_errors[0] > 1e-5  # (28, 4.5e-5)
+    assert smoothed.mesh.quality["inverted_elements"] == 0 and volume_errors[1] < 1e-6  # (1.9e-7)
+    exact = scene.geometry.exact_capacitance()
+    errors = [abs(r.thickness_potential.capacitance / exact - 1) for r in (nested, smoothed)]
+    assert errors[1] < 2 * errors[0]  # (the same points, other interior ones: an error of the same size)
+    assert np.array_equal(pb, np.array([v.point for v in again.mesh.mesh.vertices]))

@@ -303,7 +303,8 @@ def test_scaling_benchmark_row(row):
     preconditioner is its own signature (+-2: the threaded assembly sums in another order)."""
     bench = benchmark("scaling")
     solver = {key: row[key] for key in ("wirebasket", "coarse", "method") if key in row}
-    res = run_scene(bench.scene_for(row["refinements"], solver), StageCache(), progress=False)
+    mesh = {key: row[key] for key in ("smooth_refined",) if key in row}
+    res = run_scene(bench.scene_for(row["refinements"], solver, mesh=mesh), StageCache(), progress=False)
     tp = res.thickness_potential
     assert tp.ndof == row["ndof"]
     assert tp.capacitance == pytest.approx(row["capacitance"], rel=1e-9)
@@ -322,11 +323,28 @@ def test_readme_scaling_numbers_are_the_benchmarks():
     assert f"instead of {rows['edges', mid]['wall_s']:.1f} s" in readme
     assert f"in {rows['vertices', top]['wall_s']:.0f} s and {rows['vertices', top]['peak_rss_mb'] / 1000:.1f} GB" in readme
     assert f"{rows['schwarz', top]['wall_s']:.0f} s and {rows['schwarz', top]['peak_rss_mb'] / 1000:.1f} GB" in readme
-    for name, quoted in (("schwarz", "21, 33, 45, 59"), ("vertices", "30, 60, 84, 148")):
+    for name, quoted in (("schwarz", "21, 33, 45, 59"), ("vertices", "30, 60, 83, 150")):
         assert ", ".join(str(r["iterations"]) for r in data["rows"] if r["variant"] == name) == quoted
         assert quoted in readme
-    assert f"ndof^{fits['schwarz']['assemble_s']:.2f} with Schwarz ({fits['vertices']['assemble_s']:.2f}" in readme
-    assert f"ndof^{fits['schwarz']['solve_s']:.2f} ({fits['vertices']['solve_s']:.2f})" in readme
+    flat = " ".join(readme.split())
+    smooth = "schwarz, smoothed"
+    assert (f"ndof^{fits['schwarz']['assemble_s']:.2f} with Schwarz ({fits[smooth]['assemble_s']:.2f} smoothed, "
+            f"{fits['vertices']['assemble_s']:.2f} with BDDC), the solve like ndof^{fits['schwarz']['solve_s']:.2f} "
+            f"({fits[smooth]['solve_s']:.2f} smoothed, {fits['vertices']['solve_s']:.2f} with BDDC)") in flat
+    # the smoothed meshes (mesh.smooth_refined = 1): fewer iterations, a smaller error, no fold
+    smoothed = [r for r in data["rows"] if r["variant"] == smooth]
+    big, nested = smoothed[-1], rows["schwarz", top]
+    assert ", ".join(str(r["iterations"]) for r in smoothed) in flat
+    assert (f"the solve at 5.6e6 dofs {big['solve_s']:.0f} s instead of {nested['solve_s']:.0f} s, and a 7x smaller "
+            f"capacitance error ({big['capacitance_rel_error']:.1e} against {nested['capacitance_rel_error']:.1e})") in flat
+    assert round(nested["capacitance_rel_error"] / big["capacitance_rel_error"]) == 7
+    assert big["inverted_elements"] == 0 < nested["inverted_elements"]
+    assert f"({nested['inverted_elements']} on the nested mesh)" in flat
+    assert (f"costs {big['mesh_s'] - nested['mesh_s']:.0f} s of the mesh's {big['mesh_s']:.0f} s there, so the whole "
+            f"run is {big['wall_s']:.0f} s against {nested['wall_s']:.0f} s") in flat
+    per_iteration = [r["solve_s"] / r["iterations"] for r in smoothed[-2:]]
+    assert (f"{per_iteration[1] / per_iteration[0]:.1f}x for {smoothed[-1]['ndof'] / smoothed[-2]['ndof']:.1f}x "
+            "the dofs") in flat
     both = {name: rows[name, top]["assemble_s"] + rows[name, top]["solve_s"] for name in ("schwarz", "vertices")}
     assert f"takes {both['schwarz']:.0f} s against {both['vertices']:.0f} s for BDDC" in doc
     assert not data["goal"]["met"]
@@ -390,8 +408,20 @@ def test_schwarz_condition_findings():
     shell, cube = pick("ellipsoid", "optimized", "h1amg"), pick("cube", "optimized", "sparsecholesky")
     assert shell[-1]["kappa"] < 0.5 * amg[-1]["kappa"] and shell[-1]["iterations"] < amg[-1]["iterations"]
     assert all(o["kappa"] < r["kappa"] for o, r in zip(cube[1:], refined[1:]))
-    for series in (exact, refined, generated, bisected, shell, cube):
+    # one pass of Netgen's swaps and moves after each refinement (mesh.smooth_refined = 1), and the
+    # moves alone (the nested connectivity kept): on the shell the moves do most of it
+    smoothed, moved = pick("ellipsoid", "smoothed", "h1amg"), pick("ellipsoid", "moved", "h1amg")
+    cube_smoothed, cube_moved = pick("cube", "smoothed", "sparsecholesky"), pick("cube", "moved", "sparsecholesky")
+    assert smoothed[-1]["kappa"] < moved[-1]["kappa"] < 0.5 * amg[-1]["kappa"]
+    assert [r["ndof"] for r in moved] == [r["ndof"] for r in amg]  # (no element added or removed)
+    assert cube_smoothed[-1]["kappa"] < cube_moved[-1]["kappa"] < refined[-1]["kappa"]
+    assert cube_smoothed[-1]["kappa"] > generated[-1]["kappa"]  # (on the cube the nesting is what is left)
+    for series in (exact, refined, generated, bisected, shell, cube, smoothed, cube_smoothed, moved, cube_moved):
         assert ", ".join(f"{r['kappa']:.1f}" for r in series) in doc
+    for series in (smoothed, cube_smoothed, moved, cube_moved):
+        assert ", ".join(str(r["iterations"]) for r in series) in doc
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"condition number is then {smoothed[-1]['kappa']:.1f} instead of {amg[-1]['kappa']:.1f}" in readme
     last, before = shell[-1], amg[-1]
     flat = " ".join(doc.split())
     assert (f"The solve takes {last['solve_s']:.2f} s instead of {before['solve_s']:.2f} s. But the optimization costs "
@@ -399,8 +429,46 @@ def test_schwarz_condition_findings():
     # ... and a better mesh: a lower capacitance error with fewer dofs, no folded curved element
     assert last["capacitance_rel_error"] < before["capacitance_rel_error"] and last["ndof"] < before["ndof"]
     assert last["inverted_elements"] == 0 < before["inverted_elements"]
+    one_pass = smoothed[-1]
+    assert one_pass["inverted_elements"] == 0 and one_pass["capacitance_rel_error"] < before["capacitance_rel_error"]
+    whole = {k: r["mesh_s"] + r["setup_s"] + r["solve_s"] for k, r in (("smoothed", one_pass), ("refined", before))}
+    assert (f"κ {one_pass['kappa']:.1f}, {one_pass['iterations']} iterations, the capacitance error "
+            f"{one_pass['capacitance_rel_error']:.1e}, no folded element, and the whole (mesh with the smoothing and "
+            f"the curving at each level, set-up, solve) {whole['smoothed']:.1f} s against {whole['refined']:.1f} s") in flat
     assert (f"The capacitance error of V3 at order 3 is {last['capacitance_rel_error']:.1e} instead of "
             f"{before['capacitance_rel_error']:.1e} with the fewer dofs") in flat
+
+
+@pytest.mark.parametrize("row", published("refined_smoothing")["rows"],
+                         ids=lambda r: f"{r['refinements']} refinements p{r['order']} smooth {r['smooth_refined']}")
+def test_refined_smoothing_row(row):
+    """The same elements, folded elements and volume error (to 1e-6 of itself: the same mesh,
+    integrated again) as benchmarked."""
+    new = benchmark("refined_smoothing").row(row["refinements"], row["order"], row["smooth_refined"])
+    assert new["ne"] == row["ne"] and new["inverted_elements"] == row["inverted_elements"]
+    assert new["volume_rel_error"] == pytest.approx(row["volume_rel_error"], rel=1e-6)
+
+
+def test_refined_smoothing_table_is_the_benchmark():
+    """docs/performance.md's table of volume errors, read back from refined_smoothing.json."""
+    rows = published("refined_smoothing")["rows"]
+    doc = (ROOT / "docs/performance.md").read_text()
+    by = {(r["refinements"], r["order"], r["smooth_refined"]): r for r in rows}
+    for refinements, order, _ in [k for k in by if k[2] == 0]:
+        nested, smoothed = by[refinements, order, 0], by[refinements, order, 1]
+        assert smoothed["volume_rel_error"] < nested["volume_rel_error"] / 10
+        assert smoothed["inverted_elements"] < nested["inverted_elements"]
+
+        def e(r):  # the table's format: 4.9e-5
+            mantissa, exponent = f"{r['volume_rel_error']:.1e}".split("e")
+            return f"{mantissa}e{int(exponent)}"
+
+        assert (f"| {refinements} | {order} | {e(nested)} | {nested['inverted_elements']} | {e(smoothed)} | "
+                f"{smoothed['inverted_elements']} |") in doc
+    twice = by[2, 4, 0], by[2, 4, 1]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"removes the {twice[0]['inverted_elements']} folded curved elements and the volume error's floor of "
+            f"{twice[0]['volume_rel_error']:.1e}: {twice[1]['volume_rel_error']:.1e} at order 4") in readme
 
 
 def test_run_vs_script_outputs(tmp_path):

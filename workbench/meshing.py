@@ -446,18 +446,33 @@ def _generate_in_worker(shell, params, restrictions=None):
     return ngmesh
 
 
-def uniform_refine(mesh: "Mesh") -> "Mesh":
-    """One uniform refinement (each tetrahedron into 8), new boundary points on the CSG surfaces.
+def uniform_refine(mesh: "Mesh", smoothing_passes: int = 0) -> "Mesh":
+    """One uniform refinement (each tetrahedron into 8), new boundary points on the CSG surfaces,
+    then ``smoothing_passes`` passes of Netgen's volume optimization (``mesh.smooth_refined``).
 
     Netgen's own ``ngmesh.Refine()`` is used and a new NGSolve ``Mesh`` wraps the result:
     ``ngsolve.Mesh.Refine()`` refines by repeated bisection, whose children are shaped worse
     (measured: P2 interpolation of exp(x + y/2 + z) on the unit cube after one refinement has a
-    2x larger H1 error, and h-rates fall to ~1.1-1.7 instead of 2). Curve the result again."""
+    2x larger H1 error, and h-rates fall to ~1.1-1.7 instead of 2). The optimization swaps faces
+    and moves the interior points (``optimize3d = "sm"``; the surfaces' points stay where the
+    refinement put them, on the geometry), deterministically: the refined shell's worst
+    tetrahedra, flattened where a boundary midpoint moved onto the curved surface and its interior
+    neighbours did not, get their shape back (docs/performance.md). Curve the result again."""
     from ngsolve import Mesh
 
     ngmesh = mesh.ngmesh
     ngmesh.Refine()
+    if smoothing_passes:
+        from netgen.meshing import MeshingParameters
+
+        ngmesh.OptimizeVolumeMesh(MeshingParameters(optimize3d=REFINED_OPTIMIZATION, optsteps3d=smoothing_passes))
     return Mesh(ngmesh)
+
+
+# Netgen's volume optimization after a refinement: face swaps and node moves, no combining or
+# dividing of elements (those change the element count: "cmdmustm", Netgen's default, takes 0.34 s
+# instead of 0.07 s on the refined shell's 1.9e4 tetrahedra for the same condition number)
+REFINED_OPTIMIZATION = "sm"
 
 
 def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.ndarray | None = None) -> MeshResult:
@@ -469,7 +484,9 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     (det J < 0), integrals count part of it twice, and the geometry error stops falling with the
     order (measured on a 324-tet sphere: volume error 1.8e-6 at order 4, then 3.1e-7, 8.8e-8 with
     one folded element; 4.4e-5 at every order >= 3 after one refinement, 16 folded). Refinement
-    does not cure it. With ``mesh.curving = "regenerate"`` (the default) such a mesh is generated
+    does not cure it; refinement followed by Netgen's smoothing does (``mesh.smooth_refined = 1``:
+    1.8e-7 at order 4 with 2 folded after one, 6.9e-10 and none after two;
+    benchmarks/refined_smoothing.py). With ``mesh.curving = "regenerate"`` (the default) such a mesh is generated
     again with curvature_safety x 1.5 until no element folds (Netgen sizes elements by the radius of
     curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it. A geometry
     Netgen itself gives up on (a thin shell under curvature-sized elements) is retried the same
@@ -599,11 +616,11 @@ def _refine_to_layers(scene: Any, mesh: "Mesh") -> tuple["Mesh", dict, int]:
     layers = thickness_layers(mesh, faces)
     refinements = 0
     while layers["median"] < scene.mesh.min_layers and refinements < 6:
-        mesh = uniform_refine(mesh)
+        mesh = uniform_refine(mesh, scene.mesh.smooth_refined)
         refinements += 1
         layers = thickness_layers(mesh, faces)
     for _ in range(scene.mesh.refinements):
-        mesh = uniform_refine(mesh)
+        mesh = uniform_refine(mesh, scene.mesh.smooth_refined)
         refinements += 1
     if scene.mesh.refinements:
         layers = thickness_layers(mesh, faces)

@@ -8,7 +8,8 @@ A scene file looks like::
     [geometry]            # the paper's names: a (along z), b, c, h
     a = 250.0
     ...
-    [mesh]                # curvature_safety, maxh, min_layers, refinements, curving, optimize_steps
+    [mesh]                # curvature_safety, maxh, min_layers, refinements, curving, optimize_steps,
+                          # smooth_refined
     [solver]              # method = "auto" | "direct" | "cg+bddc" | "cg+schwarz", tol, maxsteps
     [frames]              # kind = "robust" | "paper", degeneracy_tol
     [viz]                 # subdivision, png, compress_vtu
@@ -59,7 +60,14 @@ class MeshSpec:
     elements instead of 11 202, measured), or ``keep`` it (and report it). ``optimize_steps``:
     Netgen's smoothing and swapping passes after meshing, on the surface and in the volume
     (optsteps2d, optsteps3d; Netgen's default 3). One pass meshes the Table 1 shell in two thirds of
-    the time at the same V3 error (docs/performance.md)."""
+    the time at the same V3 error (docs/performance.md). ``smooth_refined``: passes of Netgen's volume
+    optimization (face swaps and node moves; the surfaces' points stay) after each uniform
+    refinement. Red refinement puts a new boundary point on the curved surface and the interior
+    edge midpoints on straight lines, so the refined mesh's worst tetrahedra get flatter at every
+    level; they raise the iterative solvers' condition number and can fold when curved. One pass
+    pays from two refinements on (the Table 1 shell refined twice: Schwarz's condition number 5.2
+    instead of 11.5, no folded element instead of 2, 0.65 s on 1.5e5 tetrahedra); after one
+    refinement it costs what it saves. The default, 0, keeps the nested meshes (docs/performance.md)."""
 
     maxh: float = 1e10
     curvature_safety: float = 2.0
@@ -68,6 +76,7 @@ class MeshSpec:
     curving: str = "regenerate"
     max_elements: float = 3e6
     optimize_steps: int = NETGEN_OPTIMIZE_STEPS
+    smooth_refined: int = 0
 
     def validate(self) -> None:
         if not self.maxh > 0:
@@ -85,6 +94,9 @@ class MeshSpec:
         if not 0 <= self.optimize_steps <= MAX_OPTIMIZE_STEPS:
             raise SceneError(f"mesh.optimize_steps = {self.optimize_steps!r}: must be between 0 and "
                              f"{MAX_OPTIMIZE_STEPS} (Netgen's default: {NETGEN_OPTIMIZE_STEPS})")
+        if not 0 <= self.smooth_refined <= MAX_OPTIMIZE_STEPS:
+            raise SceneError(f"mesh.smooth_refined = {self.smooth_refined!r}: must be between 0 (nested "
+                             f"refinements) and {MAX_OPTIMIZE_STEPS}")
 
 
 SOLVER_METHODS = ("auto", "direct", "cg+bddc", "cg+schwarz")
@@ -112,8 +124,8 @@ class SolverSpec:
 
     ``cg+schwarz``: CG with a two-level additive Schwarz preconditioner (vertex-patch blocks and an
     H1-AMG coarse correction on the P1 dofs, :func:`workbench.potentials.schwarz_preconditioner`):
-    the same answer, fewer iterations, and at orders 2-3 faster than BDDC on large meshes (91 s
-    against 167 s at 5.6e6 dofs; benchmarks/scaling.py). At orders 4 and 5 its vertex-patch blocks
+    the same answer, fewer iterations, and at orders 2-3 faster than BDDC on large meshes (94 s
+    against 157 s at 5.6e6 dofs; benchmarks/scaling.py). At orders 4 and 5 its vertex-patch blocks
     make it slower (docs/performance.md), so ``auto`` does not take it there. It needs Dirichlet faces; a potential without any is
     solved by BDDC. It does not run distributed."""
 

@@ -219,7 +219,7 @@ def convergence_study(scene, kinds=STRATEGIES, progress=print) -> list[dict]:
         for step, target in enumerate(levels):
             t0 = time.perf_counter()
             while level < target:
-                mesh = uniform_refine(mesh)
+                mesh = uniform_refine(mesh, scene.mesh.smooth_refined)
                 level += 1
             mesh.Curve(scene.order)
             refine_s = time.perf_counter() - t0
