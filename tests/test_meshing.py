@@ -5,6 +5,7 @@ its map folds (det J < 0) and the geometry error stops falling with the order, b
 refinement. The mesher regenerates such a base mesh with a larger curvature safety; these tests
 hold it to the curving rate."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +13,7 @@ from conftest import rate
 from workbench import scene_from_dict
 from workbench.meshing import curved_quality, generate_mesh, mesh_scene, uniform_refine
 
+ROOT = Path(__file__).resolve().parents[1]
 SPHERE75 = {"kind": "sphere", "geometry": {"R": 75.0, "h": 15.0}, "mesh": {"min_layers": 1}}
 
 
@@ -262,3 +264,29 @@ def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_f
     errors = [abs(r.thickness_potential.capacitance / exact - 1) for r in (nested, smoothed)]
     assert errors[1] < 2 * errors[0]  # (the same points, other interior ones: an error of the same size)
     assert np.array_equal(pb, np.array([v.point for v in again.mesh.mesh.vertices]))
+
+
+def test_smoothed_refinements_keep_the_capacitance_rate_the_nested_ones_lose():
+    """The V3 capacitance of the 324-tet sphere at order 2, refined 0, 1, 2 times: an energy, so its
+    error falls like h^(2p) = h^4 where the curved geometry keeps up. Smoothed after each
+    refinement the observed rates are 4.29 and 3.93 (measured); nested, the second refinement's
+    folded curved elements make the error grow (1.20e-3, 9.13e-5, 2.34e-4). One-sided, with 0.5 of
+    slack for the pre-asymptotic first step; docs/performance.md quotes the errors."""
+    from workbench.pipeline import StageCache, run_scene
+
+    def errors(passes):
+        out = []
+        for refinements in (0, 1, 2):
+            scene = scene_from_dict(dict(SPHERE75, order=2, needs=["thickness_potential"],
+                                         mesh=dict(SPHERE75["mesh"], refinements=refinements, curving="keep",
+                                                   smooth_refined=passes)))
+            res = run_scene(scene, StageCache(), progress=False)
+            out.append(abs(res.thickness_potential.capacitance / scene.geometry.exact_capacitance() - 1))
+        return out
+
+    smoothed, nested = errors(1), errors(0)
+    assert all(rate(a, b) > 4 - 0.5 for a, b in zip(smoothed, smoothed[1:])), smoothed
+    assert nested[2] > nested[1] and smoothed[2] < nested[2] / 10, nested
+    doc = (ROOT / "docs" / "performance.md").read_text()
+    for series in (nested, smoothed):
+        assert ", ".join(f"{e:.2e}" for e in series) in doc

@@ -368,13 +368,16 @@ def test_schwarz_condition_benchmark_row(row):
     """The same dofs and shapes; the condition number as benchmarked and CG's iterations (+-2).
     Lanczos starts from a random vector: on one matrix its estimate varied by 0.5 % between runs
     (3.97 and 3.99 on the same cube mesh, measured), and with the threaded H1-AMG by 3.7 % (11.47
-    and 11.90 on the twice-refined ellipsoid), so 6 %."""
+    and 11.90 on the twice-refined ellipsoid), so 6 %. On the smoothed twice-refined ellipsoid its
+    smallest eigenvalue converges worse: 4.57 to 5.23 in eight estimates on the same mesh, either
+    coarse solve (measured), so 15 % there and on the other smoothed shells."""
     bench = benchmark("schwarz_condition")
     mesh, dirichlet = bench.case_mesh(row["geometry"], row["mesh"], row["refinements"])
     assert bench.shape_quality(mesh) == pytest.approx((row["quality_min"], row["quality_median"]), rel=1e-9)
     new, = bench.measure(mesh, dirichlet, (row["coarse"],))
     assert new["ndof"] == row["ndof"]
-    assert new["kappa"] == pytest.approx(row["kappa"], rel=0.06)
+    spread = 0.15 if row["geometry"] == "ellipsoid" and row["mesh"] in ("smoothed", "moved") else 0.06
+    assert new["kappa"] == pytest.approx(row["kappa"], rel=spread)
     assert abs(new["iterations"] - row["iterations"]) <= 2
 
 
