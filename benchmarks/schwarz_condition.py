@@ -35,22 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.meshing import shape_quality  # (min and median shape of the tetrahedra)
+
 RESULTS = Path(__file__).resolve().parent / "results"
 ORDER = 3
 TOL = 1e-12
-
-
-def shape_quality(mesh) -> tuple[float, float]:
-    """Min and median of 6 sqrt(2) |volume| / rms(edge)^3 over the (straight) tetrahedra."""
-    points = np.array([v.point for v in mesh.vertices])
-    from ngsolve import VOL
-    tets = np.array([[v.nr for v in el.vertices] for el in mesh.Elements(VOL)])
-    p = points[tets]
-    volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
-    rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
-                           for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
-    quality = 6 * np.sqrt(2) * volume / rms ** 3
-    return float(quality.min()), float(np.median(quality))
 
 
 def measure(mesh, dirichlet: str, coarse_solves: tuple[str, ...]) -> list[dict]:
@@ -134,15 +123,8 @@ def case_mesh(geometry: str, how: str, refinements: int):
         from workbench.meshing import uniform_refine
 
         mesh, dirichlet = case_mesh(geometry, how, refinements - 1)
-        if how == "smoothed":  # the workbench's own path
-            mesh = uniform_refine(mesh, 1)
-        else:
-            from netgen.meshing import MeshingParameters
-
-            ngmesh = mesh.ngmesh
-            ngmesh.Refine()
-            ngmesh.OptimizeVolumeMesh(MeshingParameters(optimize3d="m", optsteps3d=1))
-            mesh = Mesh(ngmesh)
+        # the workbench's own path; "moved": Netgen's node moves ("m") without the face swaps
+        mesh = uniform_refine(mesh, 1, optimization="m" if how == "moved" else None)
         if geometry == "ellipsoid":
             mesh.Curve(ORDER)
         return mesh, dirichlet

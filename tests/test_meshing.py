@@ -11,7 +11,7 @@ import pytest
 
 from conftest import rate
 from workbench import scene_from_dict
-from workbench.meshing import curved_quality, generate_mesh, mesh_scene, uniform_refine
+from workbench.meshing import curved_quality, generate_mesh, mesh_scene, shape_quality, uniform_refine
 
 ROOT = Path(__file__).resolve().parents[1]
 SPHERE75 = {"kind": "sphere", "geometry": {"R": 75.0, "h": 15.0}, "mesh": {"min_layers": 1}}
@@ -212,6 +212,18 @@ def test_optimize_steps_are_netgens_optimization_passes():
         assert len(ours[steps][0]) != len(ours[3][0]) or not np.array_equal(ours[steps][0], ours[3][0]), steps
 
 
+def surface_and_interior_points(mesh):
+    """(points on the boundary faces, the others), each sorted lexicographically: comparable
+    between two meshes that number the same points otherwise."""
+    import numpy as np
+    from ngsolve import BND
+
+    points = np.array([v.point for v in mesh.vertices])
+    on_surface = np.unique([v.nr for el in mesh.Elements(BND) for v in el.vertices])
+    interior = np.setdiff1d(np.arange(len(points)), on_surface)
+    return [points[i][np.lexsort(points[i].T[::-1])] for i in (on_surface, interior)]
+
+
 def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_folds():
     """mesh.smooth_refined = 1 (Netgen's face swaps and node moves after each refinement) on the
     324-tet sphere refined twice at order 3: the surfaces' points are the nested mesh's, the
@@ -221,7 +233,7 @@ def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_f
     is 1.9e-7 (6.9e-10 at order 4, measured). The V3 capacitance stays within the nested mesh's
     error of the exact one, and the same scene gives the same mesh again."""
     import numpy as np
-    from ngsolve import BND, CF, Integrate
+    from ngsolve import CF, Integrate
 
     from workbench.pipeline import StageCache, run_scene
 
@@ -231,31 +243,16 @@ def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_f
         scene = scene_from_dict(data)
         return scene, run_scene(scene, StageCache(), progress=False)
 
-    def shape_min(mesh, points):
-        tets = np.array([[v.nr for v in el.vertices] for el in mesh.Elements()])
-        p = points[tets]
-        volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
-        rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
-                               for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
-        return (6 * np.sqrt(2) * volume / rms ** 3).min()
-
-    def surface_and_interior(mesh, points):  # each set of points in one order (lexicographic)
-        on_surface = np.unique([v.nr for el in mesh.Elements(BND) for v in el.vertices])
-        interior = np.setdiff1d(np.arange(len(points)), on_surface)
-        return [points[i][np.lexsort(points[i].T[::-1])] for i in (on_surface, interior)]
-
     scene, nested = run(0)
     _, smoothed = run(1)
     _, again = run(1)
     a, b = nested.mesh.mesh, smoothed.mesh.mesh
-    pa, pb = (np.array([v.point for v in m.vertices]) for m in (a, b))
-    assert pa.shape == pb.shape  # (swaps and moves: no point added or removed)
     # (the swaps after the first refinement change its edges, so the second numbers its new
     # points otherwise: compare the points, not their numbers)
-    (surface_a, interior_a), (surface_b, interior_b) = surface_and_interior(a, pa), surface_and_interior(b, pb)
+    (surface_a, interior_a), (surface_b, interior_b) = surface_and_interior_points(a), surface_and_interior_points(b)
     assert np.array_equal(surface_a, surface_b)
     assert len(interior_a) == len(interior_b) and not np.array_equal(interior_a, interior_b)
-    assert shape_min(b, pb) > 1.2 * shape_min(a, pa)
+    assert shape_quality(b)[0] > 1.2 * shape_quality(a)[0]
     exact_volume = scene.geometry.exact_volume()
     volume_errors = [abs(Integrate(CF(1), m, order=8) / exact_volume - 1) for m in (a, b)]
     assert nested.mesh.quality["inverted_elements"] > 10 and volume_errors[0] > 1e-5  # (28, 4.5e-5)
@@ -263,7 +260,7 @@ def test_smoothing_after_refinement_moves_only_interior_points_and_removes_the_f
     exact = scene.geometry.exact_capacitance()
     errors = [abs(r.thickness_potential.capacitance / exact - 1) for r in (nested, smoothed)]
     assert errors[1] < 2 * errors[0]  # (the same points, other interior ones: an error of the same size)
-    assert np.array_equal(pb, np.array([v.point for v in again.mesh.mesh.vertices]))
+    assert np.array_equal(*(np.array([v.point for v in m.vertices]) for m in (b, again.mesh.mesh)))
 
 
 def test_smoothed_refinements_keep_the_capacitance_rate_the_nested_ones_lose():
@@ -299,7 +296,7 @@ def test_smoothing_keeps_the_points_on_edges_and_openings():
     import dataclasses
 
     import numpy as np
-    from ngsolve import BND, CF, Integrate
+    from ngsolve import CF, Integrate
 
     from workbench import load_scene
 
@@ -308,9 +305,7 @@ def test_smoothing_keeps_the_points_on_edges_and_openings():
     for passes in (0, 1):
         mr = mesh_scene(scene.replace(mesh=dataclasses.replace(scene.mesh, refinements=1, smooth_refined=passes,
                                                                    curving="keep")))
-        points = np.array([v.point for v in mr.mesh.vertices])
-        surface = points[np.unique([v.nr for el in mr.mesh.Elements(BND) for v in el.vertices])]
-        out[passes] = (surface[np.lexsort(surface.T[::-1])], Integrate(CF(1), mr.mesh, order=2 * scene.order + 2),
+        out[passes] = (surface_and_interior_points(mr.mesh)[0], Integrate(CF(1), mr.mesh, order=2 * scene.order + 2),
                        mr.quality["inverted_elements"])
     assert np.array_equal(out[0][0], out[1][0])
     assert out[1][1] == pytest.approx(out[0][1], rel=1e-12)

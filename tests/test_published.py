@@ -457,15 +457,15 @@ def test_refined_smoothing_table_is_the_benchmark():
     rows = published("refined_smoothing")["rows"]
     doc = (ROOT / "docs/performance.md").read_text()
     by = {(r["refinements"], r["order"], r["smooth_refined"]): r for r in rows}
+
+    def e(r):  # the table's format: 4.9e-5
+        mantissa, exponent = f"{r['volume_rel_error']:.1e}".split("e")
+        return f"{mantissa}e{int(exponent)}"
+
     for refinements, order, _ in [k for k in by if k[2] == 0]:
         nested, smoothed = by[refinements, order, 0], by[refinements, order, 1]
         assert smoothed["volume_rel_error"] < nested["volume_rel_error"] / 10
         assert smoothed["inverted_elements"] < nested["inverted_elements"]
-
-        def e(r):  # the table's format: 4.9e-5
-            mantissa, exponent = f"{r['volume_rel_error']:.1e}".split("e")
-            return f"{mantissa}e{int(exponent)}"
-
         assert (f"| {refinements} | {order} | {e(nested)} | {nested['inverted_elements']} | {e(smoothed)} | "
                 f"{smoothed['inverted_elements']} |") in doc
     twice = by[2, 4, 0], by[2, 4, 1]

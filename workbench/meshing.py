@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ngsolve import Mesh
 
 __all__ = ["MeshResult", "mesh_scene", "generate_mesh", "uniform_refine", "thickness_layers", "curved_quality",
-           "estimate_elements", "check_element_budget"]
+           "shape_quality", "estimate_elements", "check_element_budget"]
 
 
 # regenerating a base mesh whose curved elements fold: Netgen's curvaturesafety (element size
@@ -75,6 +75,21 @@ def curved_quality(mesh: "Mesh", order: int) -> dict:
     twice). Only elements touching a curved boundary are sampled, the others are straight.
     Returns {"min_jacobian_ratio", "inverted_elements", "sampled_elements"}."""
     return _quality_and_folds(mesh, order)[0]
+
+
+def shape_quality(mesh: "Mesh") -> tuple[float, float]:
+    """Min and median of 6 sqrt(2) |volume| / rms(edge)^3 over the straight tetrahedra (1 for the
+    regular one, 0 for a flat one): the shapes a refinement flattens and ``mesh.smooth_refined``
+    rounds again (docs/performance.md)."""
+    from ngsolve import VOL
+
+    points = np.array([v.point for v in mesh.vertices])
+    p = points[np.array([[v.nr for v in el.vertices] for el in mesh.Elements(VOL)])]
+    volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
+    rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
+                           for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
+    quality = 6 * np.sqrt(2) * volume / rms ** 3
+    return float(quality.min()), float(np.median(quality))
 
 
 def _quality_and_folds(mesh: "Mesh", order: int) -> tuple[dict, np.ndarray]:
@@ -446,9 +461,10 @@ def _generate_in_worker(shell, params, restrictions=None):
     return ngmesh
 
 
-def uniform_refine(mesh: "Mesh", smoothing_passes: int = 0) -> "Mesh":
+def uniform_refine(mesh: "Mesh", smoothing_passes: int = 0, optimization: str | None = None) -> "Mesh":
     """One uniform refinement (each tetrahedron into 8), new boundary points on the CSG surfaces,
-    then ``smoothing_passes`` passes of Netgen's volume optimization (``mesh.smooth_refined``).
+    then ``smoothing_passes`` passes of Netgen's volume optimization (``mesh.smooth_refined``;
+    ``optimization``: Netgen's optimize3d letters, REFINED_OPTIMIZATION by default).
 
     Netgen's own ``ngmesh.Refine()`` is used and a new NGSolve ``Mesh`` wraps the result:
     ``ngsolve.Mesh.Refine()`` refines by repeated bisection, whose children are shaped worse
@@ -465,7 +481,8 @@ def uniform_refine(mesh: "Mesh", smoothing_passes: int = 0) -> "Mesh":
     if smoothing_passes:
         from netgen.meshing import MeshingParameters
 
-        ngmesh.OptimizeVolumeMesh(MeshingParameters(optimize3d=REFINED_OPTIMIZATION, optsteps3d=smoothing_passes))
+        ngmesh.OptimizeVolumeMesh(MeshingParameters(optimize3d=optimization or REFINED_OPTIMIZATION,
+                                                    optsteps3d=smoothing_passes))
     return Mesh(ngmesh)
 
 
@@ -486,8 +503,8 @@ def mesh_scene(scene: Any, check_orders: tuple[int, ...] = (), restrictions: np.
     one folded element; 4.4e-5 at every order >= 3 after one refinement, 16 folded). Refinement
     does not cure it; refinement followed by Netgen's smoothing does (``mesh.smooth_refined = 1``:
     1.8e-7 at order 4 with 2 folded after one, 6.9e-10 and none after two;
-    benchmarks/refined_smoothing.py). With ``mesh.curving = "regenerate"`` (the default) such a mesh is generated
-    again with curvature_safety x 1.5 until no element folds (Netgen sizes elements by the radius of
+    benchmarks/refined_smoothing.py). With ``mesh.curving = "regenerate"`` (the default) such a
+    mesh is generated again with curvature_safety x 1.5 until no element folds (Netgen sizes elements by the radius of
     curvature / curvaturesafety; at most 4 times); ``"keep"`` keeps it and reports it. A geometry
     Netgen itself gives up on (a thin shell under curvature-sized elements) is retried the same
     way, whatever ``mesh.curving`` says; the mesh summary lists where it failed. ``"local"``
