@@ -76,10 +76,12 @@ def one_run(refinements: int, solver: dict, mesh: dict, queue) -> None:
                "inverted_elements": res.mesh.quality["inverted_elements"]})
 
 
-def run_isolated(refinements: int, solver: dict, mesh: dict) -> dict:
+def run_isolated(target, *args) -> dict:
+    """What ``target(*args, queue)`` puts into its queue, run in a fresh (spawned) process: its peak
+    memory is its own."""
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    proc = ctx.Process(target=one_run, args=(refinements, solver, mesh, queue))
+    proc = ctx.Process(target=target, args=(*args, queue))
     proc.start()
     while True:
         try:
@@ -87,13 +89,13 @@ def run_isolated(refinements: int, solver: dict, mesh: dict) -> dict:
             break
         except Exception:  # queue.Empty: still running, or died
             if not proc.is_alive():
-                raise SystemExit(f"the run with {refinements} refinements and {solver} died (exit {proc.exitcode})")
+                raise SystemExit(f"{target.__name__}{args} died (exit {proc.exitcode})")
     proc.join()
     return row
 
 
 def exponent(rows: list[dict], key: str) -> float:
-    """Least-squares slope of log(seconds) against log(ndof) over the three largest rows."""
+    """Least-squares slope of log(rows[key]) against log(ndof) over the three largest rows."""
     top = sorted(rows, key=lambda r: r["ndof"])[-3:]
     if len(top) < 2:
         return math.nan
@@ -119,7 +121,7 @@ def main() -> None:
             if previous and name.startswith("edges") and previous[-1]["ndof"] * 7.4 > args.skip_old_above:
                 print(f"{name:18s} (larger sizes not run: above {args.skip_old_above:.0e} dofs)", flush=True)
                 break
-            row = dict(run_isolated(refinements, solver, mesh), variant=name, **solver, **mesh)
+            row = dict(run_isolated(one_run, refinements, solver, mesh), variant=name, **solver, **mesh)
             rows.append(row)
             print(f"{name:18s} {row['ndof']:9d} {row['mesh_s']:7.2f} {row['assemble_s']:16.2f} "
                   f"{row['solve_s']:8.2f} {row['iterations']:4d} {row['wall_s']:7.2f} {row['peak_rss_mb']:8.0f} "

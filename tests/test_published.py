@@ -357,6 +357,68 @@ def test_scaling_benchmark_large_row(row):
     test_scaling_benchmark_row(row)
 
 
+class _Rows(list):
+    """A queue stand-in for a benchmark's one-process function: keeps what it puts."""
+
+    def put(self, row):
+        self.append(row)
+
+
+@pytest.mark.parametrize("row", [pytest.param(r, marks=pytest.mark.slow) if r["ndof"] > 1e5 else r
+                                 for r in published("solve_bandwidth")["rows"] if r["ndof"] < 1e6],
+                         ids=lambda r: f"{r['ndof']}")
+def test_solve_bandwidth_row(row):
+    """The same mesh, matrix and patch blocks (counts are exact: the smoothing is deterministic) and
+    CG's iterations (+-2: the threaded assembly sums in another order) as benchmarked."""
+    rows = _Rows()
+    benchmark("solve_bandwidth").one_level(row["refinements"], rows)
+    new = rows[0]
+    for key in ("ndof", "coupling_dofs", "ne", "matrix_entries", "blocks", "block_entries"):
+        assert new[key] == row[key], key
+    assert new["face_vertex_share"] == pytest.approx(row["face_vertex_share"], rel=1e-12)
+    assert abs(new["iterations"] - row["iterations"]) <= 2
+
+
+def test_solve_bandwidth_findings():
+    """docs/performance.md's table and README's reading, from solve_bandwidth.json: the patch blocks
+    cost their entries (a level bandwidth, the same exponent), their entries per dof grow as the
+    vertices leave the faces, the matrix-vector product's bandwidth falls."""
+    data = published("solve_bandwidth")
+    rows, fits = data["rows"], data["exponents"]
+    doc, readme = (ROOT / "docs/performance.md").read_text(), " ".join((ROOT / "README.md").read_text().split())
+    for r in rows:
+        assert (f"| {r['ndof']:,} | {100 * r['face_vertex_share']:.1f} % | {r['matrix_entries_per_dof']:.1f} | "
+                f"{r['block_entries_per_dof']:.1f} | {1e3 * r['matvec_s']:.2f} | {r['matvec_gb_s']:.1f} | "
+                f"{1e3 * r['patches_s']:.2f} | {r['patches_gb_s']:.1f} | {1e3 * r['amg_s']:.2f} | "
+                f"{1e3 * r['preconditioner_s']:.2f} | {r['iterations']} | {r['per_iteration_s']:.3f} |"
+                ).replace(",", " ") in doc
+    two = data["bandwidth"]["threads_2"]
+    assert (f"This machine streams {two['copy_gb_s']:.1f} GB/s (NGSolve's vector copy; triad {two['triad_gb_s']:.1f}, "
+            f"inner product {two['dot_gb_s']:.1f}") in " ".join(doc.split())
+    assert (f"the patch blocks {fits['patches_s']:.2f} and their entries {fits['block_entries']:.2f}; the "
+            f"matrix-vector product {fits['matvec_s']:.2f} (its entries {fits['matrix_entries']:.2f}); the AMG cycle "
+            f"{fits['amg_s']:.2f}; the whole preconditioner {fits['preconditioner_s']:.2f}; the time per iteration "
+            f"{fits['per_iteration_s']:.2f}; the iterations {fits['iterations']:.2f}; the solve {fits['solve_s']:.2f}"
+            ) in " ".join(doc.split())
+    top3 = sorted(rows, key=lambda r: r["ndof"])[-3:]
+    # the patch blocks read their entries at a level rate (within 20 %: the VM's noise of one run)
+    rates = [r["patches_gb_s"] for r in top3]
+    assert max(rates) / min(rates) < 1.2
+    assert abs(fits["patches_s"] - fits["block_entries"]) < 0.05
+    assert [r["block_entries_per_dof"] for r in top3] == sorted(r["block_entries_per_dof"] for r in top3)
+    assert [r["face_vertex_share"] for r in rows] == sorted((r["face_vertex_share"] for r in rows), reverse=True)
+    assert [r["matvec_gb_s"] for r in top3] == sorted((r["matvec_gb_s"] for r in top3), reverse=True)
+    big = top3[-1]
+    share = big["patches_s"] / big["preconditioner_s"]
+    assert (f"the patch blocks, {100 * share:.0f} % of the preconditioner at 5.6e6 dofs, read their entries at a level "
+            f"{min(rates):.0f}-{max(rates):.0f} GB/s, and their entries grow like ndof^{fits['block_entries']:.2f} "
+            f"({big['block_entries_per_dof']:.0f} per dof at 5.6e6, {top3[0]['block_entries_per_dof']:.0f} at 9.7e4)"
+            ) in readme
+    assert f"({100 * big['face_vertex_share']:.0f} % of them on the faces at 5.6e6 dofs)" in readme
+    assert f"slows from {top3[0]['matvec_gb_s']:.1f} to {big['matvec_gb_s']:.1f} GB/s" in readme
+    assert f"They are {100 * share:.0f} % of the preconditioner at 5.6e6 dofs" in " ".join(doc.split())
+
+
 def _condition_rows(cheap: bool):
     # the default suite recomputes the rows below 2e4 dofs (a second each); the larger ones run with -m slow
     return [r for r in published("schwarz_condition")["rows"] if (r["ndof"] <= 20_000) == cheap]

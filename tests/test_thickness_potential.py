@@ -182,6 +182,38 @@ def test_schwarz_solves_refined_meshes_and_leaves_pure_neumann_problems_to_bddc(
     assert solve_laplace(mesh, 2, {}, SolverSpec(auto_threshold=0)).method == "cg+bddc"
 
 
+def test_schwarz_preconditioner_keeps_its_coarse_level_alive():
+    """The returned preconditioner owns its P1 space, form and AMG (the AMG's matrix refers to them:
+    its CreateColVector crashed the process once they were collected), and its pieces add up: the
+    whole is the patch blocks plus the coarse correction on the first ``low_dofs`` (P1) dofs."""
+    import gc
+
+    from ngsolve import BilinearForm, H1, TaskManager, dx, grad
+
+    from workbench.potentials import schwarz_preconditioner
+
+    scene, res = sphere_run(3, 0, needs=("mesh",))
+    mesh = res.mesh.mesh
+    with TaskManager():
+        fes = H1(mesh, order=3, dirichlet="outer|inner")
+        u, v = fes.TnT()
+        a = BilinearForm(grad(u) * grad(v) * dx, condense=True).Assemble()
+        pre = schwarz_preconditioner(a, fes, mesh, "outer|inner")
+        gc.collect()
+        r_low = pre.coarse_inverse.CreateColVector()  # (crashed before)
+        assert pre.low_dofs == H1(mesh, order=1).ndof == len(r_low)
+        b = a.mat.CreateColVector()
+        b.FV().NumPy()[:] = np.random.default_rng(1).standard_normal(len(b))
+        whole, parts, x_low = b.CreateVector(), b.CreateVector(), r_low.CreateVector()
+        pre.Mult(b, whole)
+        parts.data = pre.patches * b
+        r_low.data = b[0:pre.low_dofs]
+        x_low.data = pre.coarse_inverse * r_low
+        parts[0:pre.low_dofs] += x_low
+        parts.data -= whole
+        assert parts.Norm() <= 1e-14 * whole.Norm()  # the same operations in the same order: round-off at most
+
+
 def test_auto_solver_switches_by_size():
     from workbench.potentials import choose_method
     from workbench.scene import SolverSpec

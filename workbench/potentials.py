@@ -147,8 +147,14 @@ def schwarz_preconditioner(a, fes, mesh, dirichlet: str, coarse: str = "h1amg"):
     nv = low.ndof
 
     class TwoLevel(BaseMatrix):
+        # its pieces, for benchmarks/solve_bandwidth.py: the patch blocks, the coarse inverse and
+        # the number of P1 dofs it acts on
         def __init__(self):
             super().__init__()
+            self.patches, self.coarse_inverse, self.low_dofs = patches, coarse_inverse, nv
+            # the P1 space, its form and the AMG live as long as this: the AMG's matrix refers to
+            # them (its CreateColVector crashed once they were collected, measured)
+            self._coarse_owners = (low, a_low, amg)
             self.r_low, self.x_low = coarse_inverse.CreateColVector(), coarse_inverse.CreateColVector()
 
         def Height(self):
