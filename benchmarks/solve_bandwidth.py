@@ -125,7 +125,8 @@ def one_level(refinements: int, queue) -> None:
                    "inner_product": best_seconds(lambda: InnerProduct(x, y))}
         # one solve as the workbench runs it (potentials.solve_laplace: the same operators, tolerance)
         gf = GridFunction(fes)
-        gf.Set(mesh.BoundaryCF({"outer": 7.5, "inner": -7.5}), definedon=mesh.Boundaries(DIRICHLET))
+        half = scene.geometry.h / 2
+        gf.Set(mesh.BoundaryCF({"outer": half, "inner": -half}), definedon=mesh.Boundaries(DIRICHLET))
         proj = Projector(fes.FreeDofs(coupling=True), True)
         r = x.CreateVector()
         r.data = -a.mat * gf.vec
