@@ -87,9 +87,9 @@ def machine_bandwidth(n: int = 100_000_000) -> dict:
 
 def face_vertex_share(mesh) -> float:
     """The share of the mesh's vertices that lie on its boundary faces."""
-    ngm = mesh.ngmesh
-    on_faces = np.unique(ngm.Elements2D().NumPy()["nodes"][:, :3])
-    return len(on_faces) / mesh.nv
+    from workbench.meshing import boundary_vertices
+
+    return len(boundary_vertices(mesh)) / mesh.nv
 
 
 def one_level(refinements: int, queue) -> None:
@@ -110,7 +110,7 @@ def one_level(refinements: int, queue) -> None:
         t0 = time.perf_counter()
         pre = schwarz_preconditioner(a, fes, mesh, DIRICHLET)
         setup = time.perf_counter() - t0
-        blocks = fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True)
+        blocks = pre.blocks
         block_entries = sum(len(block) ** 2 for block in blocks)
         coupling = sum(fes.FreeDofs(coupling=True))
         x = a.mat.CreateColVector()

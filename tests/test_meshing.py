@@ -11,7 +11,8 @@ import pytest
 
 from conftest import rate
 from workbench import scene_from_dict
-from workbench.meshing import curved_quality, generate_mesh, mesh_scene, shape_quality, uniform_refine
+from workbench.meshing import (boundary_vertices, curved_quality, generate_mesh, mesh_scene, shape_quality,
+                               uniform_refine)
 
 ROOT = Path(__file__).resolve().parents[1]
 SPHERE75 = {"kind": "sphere", "geometry": {"R": 75.0, "h": 15.0}, "mesh": {"min_layers": 1}}
@@ -216,10 +217,9 @@ def surface_and_interior_points(mesh):
     """(points on the boundary faces, the others), each sorted lexicographically: comparable
     between two meshes that number the same points otherwise."""
     import numpy as np
-    from ngsolve import BND
 
     points = np.array([v.point for v in mesh.vertices])
-    on_surface = np.unique([v.nr for el in mesh.Elements(BND) for v in el.vertices])
+    on_surface = boundary_vertices(mesh)
     interior = np.setdiff1d(np.arange(len(points)), on_surface)
     return [points[i][np.lexsort(points[i].T[::-1])] for i in (on_surface, interior)]
 

@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ngsolve import Mesh
 
 __all__ = ["MeshResult", "mesh_scene", "generate_mesh", "uniform_refine", "thickness_layers", "curved_quality",
-           "shape_quality", "estimate_elements", "check_element_budget"]
+           "shape_quality", "boundary_vertices", "estimate_elements", "check_element_budget"]
 
 
 # regenerating a base mesh whose curved elements fold: Netgen's curvaturesafety (element size
@@ -81,10 +81,7 @@ def shape_quality(mesh: "Mesh") -> tuple[float, float]:
     """Min and median of 6 sqrt(2) |volume| / rms(edge)^3 over the straight tetrahedra (1 for the
     regular one, 0 for a flat one): the shapes a refinement flattens and ``mesh.smooth_refined``
     rounds again (docs/performance.md)."""
-    from ngsolve import VOL
-
-    points = np.array([v.point for v in mesh.vertices])
-    p = points[np.array([[v.nr for v in el.vertices] for el in mesh.Elements(VOL)])]
+    p = _corners(mesh)
     volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
     rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
                            for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
@@ -117,10 +114,7 @@ def _fold_restrictions(mesh: "Mesh", folded: np.ndarray, refinements: int) -> np
     its centroid, and its longest edge x 2^refinements (the base element it came from) / 3. (A
     half left a fold next to the first ones on the h = 12.5 µm ellipsoid and on the bean at P3, a
     second regeneration each; a third needs one: 4 908 and 2 549 tets, measured.)"""
-    ngm = mesh.ngmesh
-    points = np.asarray(ngm.Coordinates(), dtype=float)
-    cells = (ngm.Elements3D() if mesh.dim == 3 else ngm.Elements2D()).NumPy()["nodes"][:, :mesh.dim + 1]
-    corners = points[cells[folded].astype(np.int64) - 1]  # (k, 4, 3)
+    corners = _corners(mesh)[folded]  # (k, 4, 3)
     pairs = [(i, j) for i in range(corners.shape[1]) for j in range(i)]
     longest = np.max([np.linalg.norm(corners[:, i] - corners[:, j], axis=1) for i, j in pairs], axis=0)
     return np.column_stack([corners.mean(axis=1), longest * 2 ** refinements / 3])
@@ -152,18 +146,31 @@ def _triangle_lattice(m: int):
     return reference_triangle_lattice(m)
 
 
+def _cells(mesh: "Mesh", boundary: bool = False) -> np.ndarray:
+    """The vertex numbers (0-based, NGSolve's) of the volume elements, or with ``boundary`` of the
+    boundary elements (triangles; segments on a 2D mesh), one row each."""
+    ngm = mesh.ngmesh
+    dim = mesh.dim - int(boundary)
+    elements = (ngm.Elements1D, ngm.Elements2D, ngm.Elements3D)[dim - 1]()
+    return elements.NumPy()["nodes"][:, :dim + 1].astype(np.int64) - 1
+
+
+def _corners(mesh: "Mesh") -> np.ndarray:
+    """The straight volume elements' vertex coordinates, (ne, dim + 1, dim): the mesh's own points,
+    not the curved geometry."""
+    return np.asarray(mesh.ngmesh.Coordinates(), dtype=float)[_cells(mesh)]
+
+
+def boundary_vertices(mesh: "Mesh") -> np.ndarray:
+    """The numbers (0-based, sorted) of the vertices on the mesh's boundary faces."""
+    return np.unique(_cells(mesh, boundary=True))
+
+
 def _elements_touching_boundary(mesh: "Mesh") -> np.ndarray:
     """Indices of the volume elements with a vertex on the boundary (the curved ones among them)."""
-    ngm = mesh.ngmesh
-    if mesh.dim == 3:
-        cells = ngm.Elements3D().NumPy()["nodes"][:, :4].astype(np.int64) - 1
-        faces = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
-    else:
-        cells = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
-        faces = ngm.Elements1D().NumPy()["nodes"][:, :2].astype(np.int64) - 1
     on_boundary = np.zeros(mesh.nv, dtype=bool)
-    on_boundary[faces.ravel()] = True
-    return np.where(on_boundary[cells].any(axis=1))[0]
+    on_boundary[boundary_vertices(mesh)] = True
+    return np.where(on_boundary[_cells(mesh)].any(axis=1))[0]
 
 
 def thickness_layers(mesh: "Mesh", faces: tuple[str, str]) -> dict:

@@ -143,15 +143,15 @@ def schwarz_preconditioner(a, fes, mesh, dirichlet: str, coarse: str = "h1amg"):
     amg = Preconditioner(a_low, "h1amg") if coarse == "h1amg" else None
     a_low.Assemble()
     coarse_inverse = amg.mat if amg is not None else a_low.mat.Inverse(low.FreeDofs(), inverse="sparsecholesky")
-    patches = a.mat.CreateBlockSmoother(fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True))
-    nv = low.ndof
+    blocks = fes.CreateSmoothingBlocks(blocktype="vertexpatch", condense=True)
 
     class TwoLevel(BaseMatrix):
-        # its pieces, for benchmarks/solve_bandwidth.py: the patch blocks, the coarse inverse and
-        # the number of P1 dofs it acts on
         def __init__(self):
             super().__init__()
-            self.patches, self.coarse_inverse, self.low_dofs = patches, coarse_inverse, nv
+            # its pieces (benchmarks/solve_bandwidth.py times them): the vertex-patch blocks and
+            # their block Jacobi, the coarse inverse and the number of P1 dofs it acts on
+            self.blocks, self.patches = blocks, a.mat.CreateBlockSmoother(blocks)
+            self.coarse_inverse, self.low_dofs = coarse_inverse, low.ndof
             # the P1 space, its form and the AMG live as long as this: the AMG's matrix refers to
             # them (its CreateColVector crashed once they were collected, measured)
             self._coarse_owners = (low, a_low, amg)
@@ -173,10 +173,10 @@ def schwarz_preconditioner(a, fes, mesh, dirichlet: str, coarse: str = "h1amg"):
             return a.mat.CreateRowVector()
 
         def Mult(self, b, x):
-            x.data = patches * b
-            self.r_low.data = b[0:nv]
-            self.x_low.data = coarse_inverse * self.r_low
-            x[0:nv] += self.x_low
+            x.data = self.patches * b
+            self.r_low.data = b[0:self.low_dofs]
+            self.x_low.data = self.coarse_inverse * self.r_low
+            x[0:self.low_dofs] += self.x_low
 
     return TwoLevel()
 
