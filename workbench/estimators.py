@@ -224,15 +224,11 @@ def element_sizes(mesh) -> tuple[np.ndarray, np.ndarray]:
     """(centroids (ne, 3), mean edge length (ne,)) of the straight elements: the local h Netgen
     reproduces when it is given as a size restriction (the longest edge lets it coarsen: measured,
     6 858 elements came back as 3 595)."""
-    ngm = mesh.ngmesh
-    coords = np.array([p.p for p in ngm.Points()])
-    if mesh.dim == 3:
-        cells = ngm.Elements3D().NumPy()["nodes"][:, :4].astype(np.int64) - 1
-    else:
-        cells = ngm.Elements2D().NumPy()["nodes"][:, :3].astype(np.int64) - 1
-    corners = coords[cells]
+    from .meshing import element_corners
+
+    corners = element_corners(mesh)
     edges = [np.linalg.norm(corners[:, i] - corners[:, j], axis=1)
-             for i in range(cells.shape[1]) for j in range(i + 1, cells.shape[1])]
+             for i in range(corners.shape[1]) for j in range(i + 1, corners.shape[1])]
     centroids = corners.mean(axis=1)
     if centroids.shape[1] == 2:
         centroids = np.column_stack([centroids, np.zeros(len(centroids))])

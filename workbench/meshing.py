@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ngsolve import Mesh
 
 __all__ = ["MeshResult", "mesh_scene", "generate_mesh", "uniform_refine", "thickness_layers", "curved_quality",
-           "shape_quality", "boundary_vertices", "estimate_elements", "check_element_budget"]
+           "shape_quality", "boundary_vertices", "element_corners", "estimate_elements", "check_element_budget"]
 
 
 # regenerating a base mesh whose curved elements fold: Netgen's curvaturesafety (element size
@@ -81,7 +81,7 @@ def shape_quality(mesh: "Mesh") -> tuple[float, float]:
     """Min and median of 6 sqrt(2) |volume| / rms(edge)^3 over the straight tetrahedra (1 for the
     regular one, 0 for a flat one): the shapes a refinement flattens and ``mesh.smooth_refined``
     rounds again (docs/performance.md)."""
-    p = _corners(mesh)
+    p = element_corners(mesh)
     volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
     rms = np.sqrt(np.mean([((p[:, i] - p[:, j]) ** 2).sum(axis=1)
                            for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))], axis=0))
@@ -114,7 +114,7 @@ def _fold_restrictions(mesh: "Mesh", folded: np.ndarray, refinements: int) -> np
     its centroid, and its longest edge x 2^refinements (the base element it came from) / 3. (A
     half left a fold next to the first ones on the h = 12.5 µm ellipsoid and on the bean at P3, a
     second regeneration each; a third needs one: 4 908 and 2 549 tets, measured.)"""
-    corners = _corners(mesh)[folded]  # (k, 4, 3)
+    corners = element_corners(mesh)[folded]  # (k, 4, 3)
     pairs = [(i, j) for i in range(corners.shape[1]) for j in range(i)]
     longest = np.max([np.linalg.norm(corners[:, i] - corners[:, j], axis=1) for i, j in pairs], axis=0)
     return np.column_stack([corners.mean(axis=1), longest * 2 ** refinements / 3])
@@ -155,7 +155,7 @@ def _cells(mesh: "Mesh", boundary: bool = False) -> np.ndarray:
     return elements.NumPy()["nodes"][:, :dim + 1].astype(np.int64) - 1
 
 
-def _corners(mesh: "Mesh") -> np.ndarray:
+def element_corners(mesh: "Mesh") -> np.ndarray:
     """The straight volume elements' vertex coordinates, (ne, dim + 1, dim): the mesh's own points,
     not the curved geometry."""
     return np.asarray(mesh.ngmesh.Coordinates(), dtype=float)[_cells(mesh)]
